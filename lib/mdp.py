@@ -30,6 +30,7 @@ has conditional mean zero and multiplies a reward that no longer changes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -251,17 +252,91 @@ def _cdf(probs: np.ndarray) -> np.ndarray:
     return cdf / cdf[..., -1:]
 
 
-def _sample_rows(cdf: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Inverse-CDF sampling: for each row ``cdf[i]`` (from :func:`_cdf`) the index of ``u[i]``.
+class _StepTable(NamedTuple):
+    r"""The joint law of one step, :math:`(a, s') \sim \pi(a \mid s)\, P(s' \mid s, a)`, per state.
 
-    The index is :math:`\\#\\{j : u_i \\ge \\mathrm{cdf}_{ij}\\}`, counted one column at a time
-    (the last column is 1 and never counts), which is faster than a row-wise sum
-    over an ``(n, K)`` boolean array when ``K`` is small.
+    Row ``s`` lists the ``K`` pairs of positive probability (padded with pairs of
+    probability 0 at the end); outcome ``o = s K + j`` is the ``j``-th pair of row ``s``.
+
+    Attributes
+    ----------
+    cdf : numpy.ndarray, shape (S K,)
+        Cumulative probabilities of each row (from :func:`_cdf`), flattened.
+    guide : numpy.ndarray, shape (S G,)
+        ``guide[s G + c]`` is the first outcome of row ``s`` whose cumulative
+        probability exceeds ``c / G``: the start of the search for a draw in
+        :math:`[c/G, (c+1)/G)`.
+    cells : int
+        ``G``, a power of two, so that ``u * G`` and ``cdf * G`` are exact.
+    rounds : int
+        The largest number of cumulative probabilities strictly inside one cell:
+        that many comparisons finish every search.
+    action, next_state : numpy.ndarray, shape (S K,)
+        The pair :math:`(a, s')` of each outcome (``next_state`` as ``intp``, an index
+        into the tables).
     """
-    idx = np.zeros(u.shape[0], dtype=np.intp)
-    for j in range(cdf.shape[1] - 1):
-        idx += u >= cdf[:, j]
-    return idx
+
+    cdf: np.ndarray
+    guide: np.ndarray
+    cells: int
+    rounds: int
+    action: np.ndarray
+    next_state: np.ndarray
+
+
+_GUIDE_ENTRIES = 1 << 20
+
+
+def _guide(cdf: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """The guide table of the rows of ``cdf`` (R, K) from :func:`_cdf`: ``(guide, cells, rounds)``.
+
+    ``cells`` is a power of two of about 16 K (fewer when R is large), so ``cdf * cells``
+    is exact and ``guide[r, c] = #{j : cdf[r, j] <= c / cells}`` is a count of ceilings.
+    ``guide`` is returned flat, as indices into ``cdf.ravel()``.
+    """
+    n_rows, k = cdf.shape
+    width = 1 << (k - 1).bit_length()
+    cells = width << max(0, min(4, (_GUIDE_ENTRIES // (n_rows * width)).bit_length() - 1))
+    scaled = cdf * cells
+    offset = np.arange(n_rows)[:, None] * (cells + 1)
+    count = np.bincount((np.ceil(scaled).astype(np.intp) + offset).ravel(), minlength=n_rows * (cells + 1))
+    guide = np.cumsum(count.reshape(n_rows, cells + 1)[:, :cells], axis=1) + np.arange(n_rows)[:, None] * k
+    inside = np.floor(scaled) != scaled
+    crowded = np.bincount((np.floor(scaled).astype(np.intp) + offset)[inside], minlength=1)
+    return guide.ravel(), cells, int(crowded.max())
+
+
+def _step_table(P: np.ndarray, pi: np.ndarray) -> _StepTable:
+    """The :class:`_StepTable` of the kernel ``P`` (S, A, S) under the policy table ``pi`` (S, A)."""
+    n_s, n_a = pi.shape
+    joint = (pi[:, :, None] * P).reshape(n_s, n_a * n_s)
+    positive = joint > 0
+    k = max(int(positive.sum(axis=1).max()), 1)
+    pairs = np.argsort(~positive, axis=1, kind="stable")[:, :k]
+    cdf = _cdf(joint[np.arange(n_s)[:, None], pairs])
+    guide, cells, rounds = _guide(cdf)
+    return _StepTable(
+        cdf=cdf.ravel(),
+        guide=guide,
+        cells=cells,
+        rounds=rounds,
+        action=(pairs // n_s).astype(index_dtype(n_a)).ravel(),
+        next_state=(pairs % n_s).ravel(),
+    )
+
+
+def _draw(table: _StepTable, s: np.ndarray, u: np.ndarray) -> np.ndarray:
+    r"""Inverse-CDF sampling of one outcome per row ``s[i]`` for the uniform draw ``u[i]`` in [0, 1).
+
+    The outcome is the first ``o`` of row ``s[i]`` with ``cdf[o] > u[i]`` (exactly the
+    inverse CDF), found by starting at the guide entry of the cell of ``u[i]`` and
+    stepping past at most ``rounds`` cumulative probabilities (Chen and Asau's guide
+    table): a fixed handful of array operations whatever the number of outcomes.
+    """
+    o = table.guide.take(s * table.cells + (u * table.cells).astype(np.intp))
+    for _ in range(table.rounds):
+        o += u >= table.cdf.take(o)
+    return o
 
 
 def sample_trajectories(
@@ -270,10 +345,11 @@ def sample_trajectories(
     r"""Sample :math:`n` trajectories :math:`\tau_H \sim p_\theta` at once.
 
     :math:`s_0 \sim \rho`, then for :math:`t = 0, \dots, H`:
-    :math:`a_t \sim \pi_\theta(\cdot \mid s_t)` and :math:`s_{t+1} \sim P(\cdot \mid s_t, a_t)`.
-    The loop runs over time only; at each step every live trajectory is advanced
-    together by inverse-CDF sampling. Trajectories that have entered an absorbing
-    zero-reward state are not advanced any further (see :class:`Trajectories`).
+    :math:`a_t \sim \pi_\theta(\cdot \mid s_t)` and :math:`s_{t+1} \sim P(\cdot \mid s_t, a_t)`,
+    drawn together as one pair from :math:`\pi_\theta(a \mid s_t)\, P(s' \mid s_t, a)` with one
+    uniform number per trajectory and step. The loop runs over time only; at each step
+    every live trajectory is advanced together. Trajectories that have entered an
+    absorbing zero-reward state are not advanced any further (see :class:`Trajectories`).
 
     Parameters
     ----------
@@ -294,16 +370,12 @@ def sample_trajectories(
     horizon = _check_horizon(horizon)
     n = check_integer(n, "n", minimum=1)
     rng = check_generator(rng)
-    pi = _policy_table(mdp, policy, theta)
-    n_s, n_a = mdp.n_states, mdp.n_actions
-    pi_cdf = _cdf(pi)
-    successors, P_cdf = _successor_table(mdp.P.reshape(n_s * n_a, n_s))
-    # Time-major buffers: every step writes contiguous rows, and the pages of the steps after
-    # the last live trajectory are never touched. The results are their transposes (views).
-    states = np.empty((horizon + 2, n), dtype=index_dtype(n_s))
-    actions = np.zeros((horizon + 1, n), dtype=index_dtype(n_a))
+    table = _step_table(mdp.P, _policy_table(mdp, policy, theta))
+    # Time-major buffers: every step writes contiguous rows. The results are their transposes (views).
+    states = np.empty((horizon + 2, n), dtype=index_dtype(mdp.n_states))
+    actions = np.zeros((horizon + 1, n), dtype=index_dtype(mdp.n_actions))
     lengths = np.full(n, horizon + 1, dtype=np.intp)
-    s = _sample_rows(_cdf(mdp.rho)[None, :], rng.random(n))
+    s = np.searchsorted(_cdf(mdp.rho), rng.random(n), side="right")
     states[0] = s
     live = np.flatnonzero(~mdp.absorbing[s])
     lengths[mdp.absorbing[s]] = 0
@@ -313,40 +385,16 @@ def sample_trajectories(
         if live.size == 0:
             states[t + 2:] = states[t + 1]
             break
-        u = rng.random((2, live.size))
-        a = _sample_rows(pi_cdf[s], u[0])
-        sa = s * n_a + a
-        s_next = successors[sa, _sample_rows(P_cdf[sa], u[1])]
-        actions[t, live] = a
-        states[t + 1, live] = s_next
-        stopped = mdp.absorbing[s_next]
-        if stopped.any():
+        o = _draw(table, s, rng.random(live.size))
+        actions[t, live] = table.action.take(o)
+        s = table.next_state.take(o)
+        states[t + 1, live] = s
+        stopped = mdp.absorbing.take(s)
+        if np.count_nonzero(stopped):
             lengths[live[stopped]] = t + 1
             keep = ~stopped
-            live, s = live[keep], s_next[keep]
-        else:
-            s = s_next
+            live, s = live[keep], s[keep]
     return Trajectories(states.T, actions.T, lengths=lengths, reward_table=mdp.r)
-
-
-def _successor_table(P2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The possible next states of each row of ``P2`` (m, S) and their cumulative probabilities.
-
-    Returns ``successors`` (m, K) and ``cdf`` (m, K) with K the largest number of
-    next states of positive probability; a row with fewer repeats its last successor
-    with cumulative probability 1. Sampling ``successors[i, j]`` with ``j`` from
-    :func:`_sample_rows` on ``cdf[i]`` draws from ``P2[i]``, with the same index
-    for the same uniform draw as the dense :func:`_cdf` (zero-probability entries add
-    no width), in O(K) instead of O(S) work per draw.
-    """
-    positive = P2 > 0
-    k = max(int(positive.sum(axis=1).max()), 1)
-    order = np.argsort(~positive, axis=1, kind="stable")[:, :k]
-    probs = np.take_along_axis(P2, order, axis=1) * np.take_along_axis(positive, order, axis=1)
-    cdf = _cdf(probs)
-    last = np.take_along_axis(order, (positive.sum(axis=1, keepdims=True) - 1).clip(0), axis=1)
-    successors = np.where(np.take_along_axis(positive, order, axis=1), order, last)
-    return successors, cdf
 
 
 def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
