@@ -181,7 +181,7 @@ def draw_policy(ax, probs, goal: int | None = None, start: int | None = 0):
 
 
 def draw_values(ax, values, goal: int | None = None, start: int | None = 0, fmt: str = "{:.2f}"):
-    """Draw a value per cell as a colour and a number; returns the image for a colour bar."""
+    """Draw a value per cell as a color and a number; returns the image for a color bar."""
     values = np.asarray(values, float)
     size = _size(values.shape[0])
     image = ax.imshow(values.reshape(size, size), cmap="viridis")

@@ -1,7 +1,7 @@
 """The one figure style of the book.
 
 Every chapter calls :func:`use_book_style` once, so that figures share size, fonts
-and a colour-blind-safe palette (Okabe and Ito), and stay readable at phone width.
+and a color-blind-safe palette (Okabe and Ito), and stay readable at phone width.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ PALETTE = (
     "#F0E442",  # yellow
     "#000000",  # black
 )
-"""The Okabe–Ito colour-blind-safe palette, in the order the book uses it."""
+"""The Okabe–Ito color-blind-safe palette, in the order the book uses it."""
 
 FIGSIZE = (6.0, 3.6)
 """Default figure size in inches: one panel."""
