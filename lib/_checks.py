@@ -6,6 +6,7 @@ Every public function checks its input up front and raises a :class:`ValueError`
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -47,7 +48,7 @@ def as_float_array(value, name: str, shape: tuple | None = None, last: int | Non
             raise ValueError(f"{name} must have shape {want}, got shape {arr.shape}")
     if last is not None and (arr.ndim == 0 or arr.shape[-1] != last):
         raise ValueError(f"{name} must have length {last} along its last axis, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr
 
@@ -61,7 +62,7 @@ def _real(value, name: str) -> float:
 def check_positive(value, name: str) -> float:
     """Return ``value`` as a float after checking that it is finite and > 0."""
     value = _real(value, name)
-    if not np.isfinite(value) or value <= 0:
+    if not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a finite number > 0, got {value}")
     return value
 
@@ -69,7 +70,7 @@ def check_positive(value, name: str) -> float:
 def check_nonnegative(value, name: str) -> float:
     """Return ``value`` as a float after checking that it is finite and >= 0."""
     value = _real(value, name)
-    if not np.isfinite(value) or value < 0:
+    if not math.isfinite(value) or value < 0:
         raise ValueError(f"{name} must be a finite number >= 0, got {value}")
     return value
 

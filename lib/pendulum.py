@@ -78,6 +78,80 @@ def _input(u, s: np.ndarray) -> np.ndarray:
     return u
 
 
+def _model(s, m, g, u) -> tuple[np.ndarray, float, float, np.ndarray]:
+    """Check and convert the state, mass, gravity and input shared by the public functions."""
+    s = _state(s)
+    m, g = check_positive(m, "m"), check_positive(g, "g")
+    return s, m, g, _input(u, s)
+
+
+def _dynamics_unchecked(s: np.ndarray, m: float, g: float, u: float | np.ndarray) -> np.ndarray:
+    r"""The right-hand side :math:`(s_2,\; m g \sin s_1 + u)` without argument checks.
+
+    Parameters
+    ----------
+    s : numpy.ndarray, shape (..., 2)
+        Float states.
+    m, g : float
+        Mass and gravity.
+    u : float or numpy.ndarray, shape (...)
+        Input, broadcasting to the batch shape of ``s``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 2)
+    """
+    return np.stack([s[..., 1], m * g * np.sin(s[..., 0]) + u], axis=-1)
+
+
+def _euler_step_unchecked(s: np.ndarray, delta: float, m: float, g: float, u: float | np.ndarray) -> np.ndarray:
+    r"""The Euler map :math:`f(s, u) = s + \delta\,\dot s(s, u)` without argument checks.
+
+    Parameters
+    ----------
+    s : numpy.ndarray, shape (..., 2)
+    delta : float
+        The step :math:`\delta`.
+    m, g, u
+        As in :func:`_dynamics_unchecked`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 2)
+    """
+    return s + delta * _dynamics_unchecked(s, m, g, u)
+
+
+def _noisy_step_unchecked(
+    s: np.ndarray,
+    delta: float,
+    sigma: np.ndarray,
+    rng: np.random.Generator,
+    m: float,
+    g: float,
+    u: float | np.ndarray,
+) -> np.ndarray:
+    r"""A draw of :math:`f(s, u) + \sigma \odot \xi` with :math:`\xi \sim \mathcal N(0, I)`, without argument checks.
+
+    Parameters
+    ----------
+    s : numpy.ndarray, shape (..., 2)
+    delta : float
+    sigma : numpy.ndarray, shape (2,)
+        Noise standard deviations :math:`\sigma \ge 0`.
+    rng : numpy.random.Generator
+        Gives :math:`\xi` in one ``standard_normal`` call of the shape of ``s``.
+    m, g, u
+        As in :func:`_dynamics_unchecked`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 2)
+    """
+    mean = _euler_step_unchecked(s, delta, m, g, u)
+    return mean + sigma * rng.standard_normal(mean.shape)
+
+
 def continuous_dynamics(s, m: float = 1.0, g: float = GRAVITY, u=0.0) -> np.ndarray:
     r"""Right-hand side :math:`\dot s = (s_2,\; m g \sin s_1 + u)` of the pendulum.
 
@@ -95,10 +169,7 @@ def continuous_dynamics(s, m: float = 1.0, g: float = GRAVITY, u=0.0) -> np.ndar
     numpy.ndarray, shape (..., 2)
         The time derivative :math:`\dot s`.
     """
-    s = _state(s)
-    m, g = check_positive(m, "m"), check_positive(g, "g")
-    u = _input(u, s)
-    return np.stack([s[..., 1], m * g * np.sin(s[..., 0]) + u], axis=-1)
+    return _dynamics_unchecked(*_model(s, m, g, u))
 
 
 def euler_step(s, delta: float, m: float = 1.0, g: float = GRAVITY, u=0.0) -> np.ndarray:
@@ -121,8 +192,8 @@ def euler_step(s, delta: float, m: float = 1.0, g: float = GRAVITY, u=0.0) -> np
         Next states :math:`s_{k+1}`.
     """
     delta = check_positive(delta, "delta")
-    s = _state(s)
-    return s + delta * continuous_dynamics(s, m, g, u)
+    s, m, g, u = _model(s, m, g, u)
+    return _euler_step_unchecked(s, delta, m, g, u)
 
 
 def step_distribution(
@@ -192,8 +263,10 @@ def noisy_step(
         Sampled next states.
     """
     rng = check_generator(rng)
-    mean, _ = step_distribution(s, delta, sigma, m, g, u)
-    return mean + _sigma(sigma) * rng.standard_normal(mean.shape)
+    sigma = _sigma(sigma)
+    delta = check_positive(delta, "delta")
+    s, m, g, u = _model(s, m, g, u)
+    return _noisy_step_unchecked(s, delta, sigma, rng, m, g, u)
 
 
 def simulate(
@@ -240,9 +313,9 @@ def simulate(
     out[0] = s
     for k in range(n_steps):
         if sigma is None:
-            out[k + 1] = euler_step(out[k], delta, m, g)
+            out[k + 1] = _euler_step_unchecked(out[k], delta, m, g, 0.0)
         else:
-            out[k + 1] = noisy_step(out[k], delta, sigma, rng, m, g)
+            out[k + 1] = _noisy_step_unchecked(out[k], delta, sigma, rng, m, g, 0.0)
     return out
 
 
@@ -275,7 +348,6 @@ def linearize(
     A = np.array([[1.0, delta], [delta * m * g * np.cos(s_e[0]), 1.0]])
     B = np.array([[0.0], [delta]])
     return A, B
-
 
 
 class PendulumBalanceEnv:
@@ -350,10 +422,15 @@ class PendulumBalanceEnv:
         """Apply inputs of shape ``(num_envs,)`` or ``(num_envs, 1)``.
 
         Returns ``(obs, reward, terminated, truncated, info)`` as Gymnasium's vector environments do.
+        Only ``action`` is checked here: the constructor checked the model, and the state
+        is the one :meth:`reset` and :meth:`step` produced.
         """
-        u = as_float_array(action, "action").reshape(self.num_envs)
+        u = as_float_array(action, "action")
+        if u.size != self.num_envs:
+            raise ValueError(f"action must hold one input per pendulum, {self.num_envs}, got shape {u.shape}")
+        u = u.reshape(self.num_envs)
         reward = self.reward(self.state, u)
-        self.state = noisy_step(self.state, self.delta, self.sigma, self._rng, self.m, self.g, u)
+        self.state = _noisy_step_unchecked(self.state, self.delta, self.sigma, self._rng, self.m, self.g, u)
         terminated = np.abs(self.state[:, 0]) > self.max_angle
         return self.state.copy(), reward, terminated, np.zeros(self.num_envs, bool), {}
 

@@ -26,7 +26,9 @@ so logits of any finite size give no overflow.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -365,6 +367,33 @@ class NeuralSoftmaxPolicy:
         return np.concatenate([(wb.T @ x).ravel(), wb.sum(0), (wd.T @ hid).ravel(), wd.sum(0)])
 
 
+def _gaussian_mean_unchecked(W: np.ndarray, b: np.ndarray, states: np.ndarray) -> np.ndarray:
+    r"""The means :math:`\mu_j = W s_j + b`, shape ``(n, m)``, of ``states`` (n, k), without argument checks."""
+    return states @ W.T + b
+
+
+def _gaussian_sample_unchecked(
+    W: np.ndarray, b: np.ndarray, std: np.ndarray, states: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    r"""Draw :math:`a_j = W s_j + b + \sigma \odot \xi_j`, :math:`\xi_j \sim \mathcal N(0, I)`, without argument checks.
+
+    Parameters
+    ----------
+    W : numpy.ndarray, shape (m, k)
+    b, std : numpy.ndarray, shape (m,)
+        The offset :math:`b` and the standard deviations :math:`\sigma = e^{\ell}`.
+    states : numpy.ndarray, shape (n, k)
+    rng : numpy.random.Generator
+        Gives the :math:`\xi_j` in one ``standard_normal`` call of shape ``(n, m)``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, m)
+    """
+    mu = _gaussian_mean_unchecked(W, b, states)
+    return mu + std * rng.standard_normal(mu.shape)
+
+
 @dataclass(frozen=True)
 class GaussianPolicy:
     r"""Gaussian policy :math:`\pi_\theta(\cdot \mid s) = \mathcal N(\mu_\theta(s), \Sigma_\theta)`, continuous actions.
@@ -430,13 +459,13 @@ class GaussianPolicy:
     def mean(self, theta, states) -> np.ndarray:
         """:math:`\\mu_\\theta(s_j) = W s_j + b`, shape ``(m, action_dim)``."""
         W, b, _ = self.unpack(theta)
-        return self._states(states) @ W.T + b
+        return _gaussian_mean_unchecked(W, b, self._states(states))
 
     def _z(self, theta, states, actions):
         W, b, ell = self.unpack(theta)
         s = self._states(states)
         a = self._actions(actions, s.shape[0])
-        return s, (a - (s @ W.T + b)) * np.exp(-ell), ell
+        return s, (a - _gaussian_mean_unchecked(W, b, s)) * np.exp(-ell), ell
 
     def log_prob(self, theta, states, actions) -> np.ndarray:
         _, z, ell = self._z(theta, states, actions)
@@ -460,6 +489,17 @@ class GaussianPolicy:
 
         Here :math:`\\xi_j \\sim \\mathcal N(0, I)` are independent.
         """
-        _, _, ell = self.unpack(theta)
-        mu = self.mean(theta, states)
-        return mu + np.exp(ell) * check_generator(rng).standard_normal(mu.shape)
+        W, b, ell = self.unpack(theta)
+        s = self._states(states)
+        return _gaussian_sample_unchecked(W, b, np.exp(ell), s, check_generator(rng))
+
+    def _sampler(self, theta, states) -> Callable[[np.ndarray, np.random.Generator], np.ndarray]:
+        """:meth:`sample` with ``theta`` fixed, for a rollout: ``draw(states, rng)``.
+
+        ``theta`` and a first batch of ``states`` are checked here, once; ``draw`` checks
+        nothing, so it must be given float states of that shape and a generator. It
+        makes the same draws as :meth:`sample`.
+        """
+        W, b, ell = self.unpack(theta)
+        self._states(states)
+        return partial(_gaussian_sample_unchecked, W, b, np.exp(ell))

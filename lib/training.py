@@ -20,6 +20,9 @@ time step for the whole batch.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
+
 import numpy as np
 
 from ._checks import as_float_array, check_generator, check_integer, check_positive
@@ -101,9 +104,23 @@ class _Single:
         return obs, np.array([reward], float), np.array([terminated]), np.array([truncated]), info
 
 
+def _sampler(policy, theta, states: np.ndarray) -> Callable[[np.ndarray, np.random.Generator], np.ndarray]:
+    """``draw(states, rng)``: the policy's sampler for a fixed ``theta``.
+
+    A policy with a ``_sampler`` method (:class:`~lib.policies.GaussianPolicy`) checks
+    ``theta`` and the first ``states`` once and draws unchecked afterwards; any other
+    policy's ``sample`` is called as it is.
+    """
+    fast = getattr(policy, "_sampler", None)
+    if fast is None:
+        return partial(policy.sample, theta)
+    return fast(theta, states)
+
+
 def _rollout_batch(env, policy, theta, horizon: int, n: int, rng) -> Trajectories:
     obs, _ = env.reset(seed=_seed(rng))
     obs = np.asarray(obs, float).reshape(n, -1)
+    draw = _sampler(policy, theta, obs)
     states = np.zeros((n, horizon + 2, obs.shape[1]))
     rewards = np.zeros((n, horizon + 1))
     mask = np.zeros((n, horizon + 1), dtype=bool)
@@ -111,20 +128,22 @@ def _rollout_batch(env, policy, theta, horizon: int, n: int, rng) -> Trajectorie
     alive = np.ones(n, dtype=bool)
     states[:, 0] = obs
     for t in range(horizon + 1):
-        a = np.asarray(policy.sample(theta, obs, rng)).reshape(n, -1)
+        a = np.asarray(draw(obs, rng)).reshape(n, -1)
         if actions is None:
             actions = np.zeros((n, horizon + 1, a.shape[1]))
-        actions[alive, t] = a[alive]
+        actions[:, t] = a
         obs_next, reward, terminated, truncated, _ = env.step(a)
         obs_next = np.asarray(obs_next, float).reshape(n, -1)
-        rewards[alive, t] = np.asarray(reward, float).reshape(n)[alive]
-        mask[alive, t] = True
+        rewards[:, t] = np.asarray(reward, float).reshape(n)
+        mask[:, t] = alive
         states[:, t + 1] = np.where(alive[:, None], obs_next, states[:, t])
         alive &= ~(np.asarray(terminated, bool).reshape(n) | np.asarray(truncated, bool).reshape(n))
         obs = states[:, t + 1]
         if not alive.any():
             states[:, t + 2:] = states[:, t + 1: t + 2]
             break
+    actions[~mask] = 0.0
+    rewards[~mask] = 0.0
     return Trajectories(states, actions, rewards, mask)
 
 

@@ -258,6 +258,96 @@ def test_simulate_noisy_without_noise_is_deterministic():
     np.testing.assert_allclose(zero, det, atol=1e-12)
 
 
+# --- the unchecked kernels behind the public functions ---------------------------------
+
+
+def test_unchecked_kernels_return_exactly_what_the_public_functions_return():
+    rng = np.random.default_rng(3)
+    s, u = rng.standard_normal((4, 3, 2)), rng.standard_normal((4, 3))
+    sigma = np.array([0.05, 0.2])
+    np.testing.assert_array_equal(pendulum._dynamics_unchecked(s, 1.5, 9.0, u),
+                                  pendulum.continuous_dynamics(s, 1.5, 9.0, u))
+    np.testing.assert_array_equal(pendulum._euler_step_unchecked(s, 0.05, 1.5, 9.0, u),
+                                  pendulum.euler_step(s, 0.05, 1.5, 9.0, u))
+    np.testing.assert_array_equal(
+        pendulum._noisy_step_unchecked(s, 0.05, sigma, np.random.default_rng(4), 1.5, 9.0, u),
+        pendulum.noisy_step(s, 0.05, sigma, np.random.default_rng(4), 1.5, 9.0, u),
+    )
+
+
+def test_simulate_equals_iterated_public_steps_exactly():
+    s0 = np.array([[0.3, 0.0], [-1.0, 0.5]])
+    steps = [s0]
+    for _ in range(30):
+        steps.append(pendulum.euler_step(steps[-1], 0.05, 1.2, 9.0))
+    np.testing.assert_array_equal(pendulum.simulate(s0, 30, 0.05, 1.2, 9.0), steps)
+    rng = np.random.default_rng(5)
+    noisy = [s0]
+    for _ in range(30):
+        noisy.append(pendulum.noisy_step(noisy[-1], 0.05, (0.01, 0.1), rng, 1.2, 9.0))
+    np.testing.assert_array_equal(
+        pendulum.simulate(s0, 30, 0.05, 1.2, 9.0, sigma=(0.01, 0.1), rng=np.random.default_rng(5)), noisy
+    )
+
+
+# --- the balancing environment --------------------------------------------------------
+
+
+def test_env_step_equals_the_public_noisy_step_and_reward_exactly():
+    """reset draws the initial states, then each step one noisy_step, from the generator of the seed."""
+    env = pendulum.PendulumBalanceEnv(num_envs=6, delta=0.04, m=1.3, sigma=(0.01, 0.05), init_std=(0.2, 0.4))
+    obs, _ = env.reset(seed=11)
+    rng = np.random.default_rng(11)
+    s = np.array([0.2, 0.4]) * rng.standard_normal((6, 2))
+    np.testing.assert_array_equal(obs, s)
+    for t in range(25):
+        u = np.cos(np.arange(6) + t)
+        obs, reward, terminated, truncated, _ = env.step(u)
+        np.testing.assert_array_equal(reward, env.reward(s, u))
+        s = pendulum.noisy_step(s, 0.04, (0.01, 0.05), rng, 1.3, G, u)
+        np.testing.assert_array_equal(obs, s)
+        np.testing.assert_array_equal(terminated, np.abs(s[:, 0]) > 0.5)
+        assert not truncated.any()
+
+
+def test_env_step_accepts_a_column_of_actions_and_returns_a_copy_of_the_state():
+    env = pendulum.PendulumBalanceEnv(num_envs=3)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.zeros((3, 1)))
+    obs[:] = 99.0
+    assert not np.any(env.state == 99.0)
+
+
+@pytest.mark.parametrize(
+    ("action", "error", "match"),
+    [
+        ([0.0, math.nan, 0.0], ValueError, "^action must be finite"),
+        ([0.0, 0.0], ValueError, r"^action must hold one input per pendulum, 3, got shape \(2,\)"),
+        (["a", "b", "c"], TypeError, "^action must be an array of real numbers"),
+    ],
+)
+def test_env_step_rejects_bad_actions(action, error, match):
+    env = pendulum.PendulumBalanceEnv(num_envs=3)
+    env.reset(seed=0)
+    with pytest.raises(error, match=match):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"num_envs": 0}, "^num_envs"),
+        ({"delta": -0.1}, "^delta"),
+        ({"m": math.nan}, "^m must"),
+        ({"sigma": (0.1,)}, "^sigma"),
+        ({"max_angle": 0.0}, "^max_angle"),
+    ],
+)
+def test_env_constructor_rejects_bad_parameters(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        pendulum.PendulumBalanceEnv(**kwargs)
+
+
 # --- bad input ------------------------------------------------------------------------
 
 GOOD_S = (0.1, 0.2)
@@ -317,6 +407,10 @@ def test_non_finite_state_is_rejected(s):
         pendulum.euler_step(s, 0.1)
     with pytest.raises(ValueError, match="^s must be finite"):
         pendulum.step_distribution(s, 0.1, (0.1, 0.1))
+    with pytest.raises(ValueError, match="^s must be finite"):
+        pendulum.noisy_step(s, 0.1, (0.1, 0.1), rng0())
+    with pytest.raises(ValueError, match="^s must be finite"):
+        pendulum.continuous_dynamics(s)
 
 
 def test_non_numeric_state_is_a_type_error():
@@ -347,6 +441,8 @@ def test_bad_mass_or_gravity_is_rejected(name, value):
     with pytest.raises(ValueError, match=f"^{name} must"):
         pendulum.euler_step(GOOD_S, 0.1, **{name: value})
     with pytest.raises(ValueError, match=f"^{name} must"):
+        pendulum.noisy_step(GOOD_S, 0.1, (0.1, 0.1), rng0(), **{name: value})
+    with pytest.raises(ValueError, match=f"^{name} must"):
         pendulum.linearize(GOOD_S, 0.1, **{name: value})
     with pytest.raises(ValueError, match=f"^{name} must"):
         pendulum.simulate(GOOD_S, 0, 0.1, **{name: value})
@@ -362,6 +458,8 @@ def test_bad_n_steps_is_rejected(n_steps):
 def test_bad_input_u_is_rejected(u):
     with pytest.raises(ValueError, match="^u must"):
         pendulum.euler_step(GOOD_S, 0.1, u=u)
+    with pytest.raises(ValueError, match="^u must"):
+        pendulum.noisy_step(GOOD_S, 0.1, (0.1, 0.1), rng0(), u=u)
 
 
 def test_u_wider_than_the_batch_is_rejected():

@@ -232,6 +232,29 @@ def test_gaussian_samples_have_the_policy_mean_and_standard_deviation():
     np.testing.assert_allclose(a.std(axis=0), [0.3, 2.0], rtol=0.02)
 
 
+def test_gaussian_sampler_draws_exactly_what_sample_draws():
+    policy = GaussianPolicy(2, 2)
+    theta = policy.pack([[1.0, 0.5], [0.0, -1.0]], [0.5, 0.0], [math.log(0.3), math.log(2.0)])
+    states = np.random.default_rng(1).standard_normal((6, 2))
+    draw = policy._sampler(theta, states)
+    rng_fast, rng_public = np.random.default_rng(2), np.random.default_rng(2)
+    for k in range(3):
+        np.testing.assert_array_equal(draw(states + k, rng_fast), policy.sample(theta, states + k, rng_public))
+
+
+def test_gaussian_sampler_checks_theta_and_the_first_states():
+    policy = GaussianPolicy(2, 1)
+    theta = policy.init(np.random.default_rng(0))
+    with pytest.raises(ValueError, match="theta must have shape"):
+        policy._sampler(np.zeros(3), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="theta must be finite"):
+        policy._sampler(np.full(4, np.nan), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="states must have shape"):
+        policy._sampler(theta, np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="states must be finite"):
+        policy._sampler(theta, [[0.0, np.inf]])
+
+
 def test_initial_parameters():
     rng = np.random.default_rng(11)
     theta = DirectPolicy(S, A).init(rng)
@@ -376,6 +399,19 @@ def test_gaussian_policy_rejects_bad_shapes():
         policy.log_prob(theta, np.zeros((1, 2)), [[np.nan]])
     with pytest.raises(ValueError, match="W must have shape"):
         policy.pack(np.zeros((2, 2)), [0.0], [0.0])
+
+
+def test_gaussian_sample_rejects_bad_theta_states_and_rng():
+    policy = GaussianPolicy(2, 1)
+    theta = policy.init(np.random.default_rng(0))
+    with pytest.raises(ValueError, match="theta must have shape"):
+        policy.sample(np.zeros(5), np.zeros((4, 2)), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="states must have shape"):
+        policy.sample(theta, np.zeros(2), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="states must be finite"):
+        policy.sample(theta, [[np.nan, 0.0]], np.random.default_rng(0))
+    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
+        policy.sample(theta, np.zeros((4, 2)), 0)
 
 
 @pytest.mark.parametrize(

@@ -143,6 +143,65 @@ def test_rollout_on_the_pendulum_has_documented_shapes_masks_and_rewards(vectori
         np.testing.assert_allclose(traj.rewards[i, :L], by_hand, rtol=1e-12)
 
 
+def _rollout_by_hand(env, policy, theta, horizon, n, rng):
+    """The documented rollout through the public ``sample`` and ``step``, recording each episode only while alive."""
+    obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+    states = np.zeros((n, horizon + 2, obs.shape[1]))
+    actions = np.zeros((n, horizon + 1, policy.action_dim))
+    rewards, mask = np.zeros((n, horizon + 1)), np.zeros((n, horizon + 1), dtype=bool)
+    states[:, 0] = obs
+    alive = np.ones(n, dtype=bool)
+    for t in range(horizon + 1):
+        a = policy.sample(theta, states[:, t], rng)
+        obs, reward, terminated, truncated, _ = env.step(a)
+        for i in range(n):
+            states[i, t + 1] = obs[i] if alive[i] else states[i, t]
+            if alive[i]:
+                actions[i, t], rewards[i, t], mask[i, t] = a[i], reward[i], True
+                alive[i] = not (terminated[i] or truncated[i])
+        if not alive.any():
+            states[:, t + 2 :] = states[:, t + 1 : t + 2]
+            break
+    return states, actions, rewards, mask
+
+
+@pytest.mark.parametrize(
+    ("gain", "horizon", "survivors"),
+    [((-9.0, -1.0), 0, 9), ((-9.0, -1.0), 60, 2), ((-4.0, -1.0), 60, 0)],
+    ids=["one-step", "some-fall", "all-fall"],
+)
+def test_rollout_on_the_pendulum_equals_a_loop_over_the_public_sample_and_step_exactly(gain, horizon, survivors):
+    policy = GaussianPolicy(2, 1)
+    theta = policy.pack([gain], [0.0], [0.0])
+    traj = rollout(PendulumBalanceEnv(num_envs=9, init_std=(0.3, 0.5)), policy, theta, horizon, 9,
+                   np.random.default_rng(12))
+    by_hand = _rollout_by_hand(PendulumBalanceEnv(num_envs=9, init_std=(0.3, 0.5)), policy, theta, horizon, 9,
+                               np.random.default_rng(12))
+    for got, want in zip((traj.states, traj.actions, traj.rewards, traj.mask), by_hand, strict=True):
+        np.testing.assert_array_equal(got, want)
+    assert traj.mask[:, -1].sum() == survivors
+
+
+class _CheckedGaussian:
+    """A Gaussian policy that offers only the public ``sample``, so rollout has no fast path."""
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def sample(self, theta, states, rng):
+        return self.policy.sample(theta, states, rng)
+
+
+def test_rollout_of_a_policy_without_a_fast_path_draws_the_same_episodes():
+    policy = GaussianPolicy(2, 1)
+    theta = policy.pack([[-2.0, -0.5]], [0.0], [0.0])
+    fast = rollout(PendulumBalanceEnv(num_envs=7), policy, theta, 40, 7, np.random.default_rng(13))
+    plain = rollout(PendulumBalanceEnv(num_envs=7), _CheckedGaussian(policy), theta, 40, 7,
+                    np.random.default_rng(13))
+    for field in ("states", "actions", "rewards", "mask"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(plain, field))
+
+
 def test_rollout_on_gymnasium_pendulum_truncates_and_matches_its_cost():
     gym = pytest.importorskip("gymnasium")
     env = gym.make("Pendulum-v1", max_episode_steps=6)
@@ -262,6 +321,11 @@ def test_reinforce_and_rollout_reject_bad_theta_and_sizes():
         rollout(env, policy, policy.init(np.random.default_rng(0)), -1, 2, np.random.default_rng(0))
     with pytest.raises(TypeError, match="rng"):
         rollout(env, policy, policy.init(np.random.default_rng(0)), 5, 2, None)
+    with pytest.raises(ValueError, match="theta must be finite"):
+        rollout(env, policy, np.array([0.0, np.nan, 0.0, 0.0]), 5, 2, np.random.default_rng(0))
+    wide = GaussianPolicy(3, 1)
+    with pytest.raises(ValueError, match=r"states must have shape \(n, 3\), got shape \(2, 2\)"):
+        rollout(env, wide, wide.init(np.random.default_rng(0)), 5, 2, np.random.default_rng(0))
 
 
 def test_reinforce_reports_divergence_with_the_iteration_and_a_hint():
