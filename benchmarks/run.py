@@ -212,11 +212,12 @@ def row_sampling(cfg: Config) -> RowResult:
         for label, samples, exact in (("return", returns, exact_success), ("length", lengths, exact_length)):
             x = np.concatenate(samples).astype(float)
             means[name, label] = x.mean()
-            assert abs(x.mean() - exact) < 5 * x.std() / np.sqrt(x.size) + 1e-9, (name, label, x.mean(), exact)
+            sd = np.sqrt(exact * (1 - exact)) if label == "return" else x.std()
+            assert abs(x.mean() - exact) < 5 * sd / np.sqrt(x.size) + 1e-9, (name, label, x.mean(), exact)
     res.checks.append(
         f"check passed: both samplers have the exact mean undiscounted return {exact_success:.4f} (the "
-        f"probability of reaching the goal) and the exact mean episode length {exact_length:.3f} within 5 "
-        f"standard errors: library {means['library', 'return']:.4f} and {means['library', 'length']:.3f}, "
+        f"probability of reaching the goal; its standard error from the exact Bernoulli variance) and the "
+        f"exact mean episode length {exact_length:.3f} within 5 standard errors: library {means['library', 'return']:.4f} and {means['library', 'length']:.3f}, "
         f"Gymnasium {means['Gymnasium', 'return']:.4f} and {means['Gymnasium', 'length']:.3f}")
     res.details.update(exact_success=exact_success, exact_length=exact_length,
                        means={" ".join(k): float(v) for k, v in means.items()})
