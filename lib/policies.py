@@ -394,20 +394,34 @@ def _gaussian_sample_unchecked(
     return mu + std * rng.standard_normal(mu.shape)
 
 
+def _gaussian_state_std_sample_unchecked(
+    W: np.ndarray, b: np.ndarray, c: np.ndarray, L: np.ndarray, states: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    r""":func:`_gaussian_sample_unchecked` with the state-dependent spread :math:`\sigma(s_j) = e^{c + L s_j}`.
+
+    ``c`` has shape (m,) and ``L`` shape (m, k); the draws are the same ``standard_normal`` call.
+    """
+    return _gaussian_sample_unchecked(W, b, np.exp(c + states @ L.T), states, rng)
+
+
 @dataclass(frozen=True)
 class GaussianPolicy:
-    r"""Gaussian policy :math:`\pi_\theta(\cdot \mid s) = \mathcal N(\mu_\theta(s), \Sigma_\theta)`, continuous actions.
+    r"""Gaussian policy :math:`\pi_\theta(\cdot \mid s) = \mathcal N(\mu_\theta(s), \Sigma_\theta(s))`, actions in R^m.
 
     Linear mean :math:`\mu_\theta(s) = W s + b` and a learned diagonal covariance
-    :math:`\Sigma_\theta = \operatorname{diag}(e^{2\ell})`; :math:`\theta = (W, b, \ell)`
-    flat, :math:`W \in \mathbb R^{m \times k}`, :math:`b, \ell \in \mathbb R^m`. With
-    :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell}`,
+    :math:`\Sigma_\theta(s) = \operatorname{diag}(e^{2\ell_\theta(s)})` with log standard deviations
+    :math:`\ell_\theta(s) = c` (the default: the same spread in every state) or, with
+    ``state_dependent_std=True``, :math:`\ell_\theta(s) = c + L s`. The parameter is flat,
+    :math:`\theta = (W, b, c)` or :math:`(W, b, c, L)`, with :math:`W, L \in \mathbb R^{m \times k}` and
+    :math:`b, c \in \mathbb R^m`. With :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell_\theta(s)}`,
 
     .. math::
 
-        \log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \textstyle\sum_i \ell_i - \tfrac m2 \log 2\pi,
-        \quad
-        \nabla_b = z \odot e^{-\ell},\quad \nabla_W = \nabla_b\, s^\top,\quad \nabla_\ell = z^2 - 1 .
+        \log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \textstyle\sum_i \ell_{\theta,i}(s)
+        - \tfrac m2 \log 2\pi,
+
+        \nabla_b = z \odot e^{-\ell_\theta(s)},\quad \nabla_W = \nabla_b\, s^\top,\quad
+        \nabla_c = z \odot z - 1,\quad \nabla_L = \nabla_c\, s^\top .
 
     Parameters
     ----------
@@ -415,40 +429,57 @@ class GaussianPolicy:
         :math:`k`, the length of a state vector.
     action_dim : int
         :math:`m`, the length of an action vector.
+    state_dependent_std : bool
+        Learn the gain :math:`L` of the log standard deviations on the state as well.
     """
 
     state_dim: int
     action_dim: int = 1
+    state_dependent_std: bool = False
 
     def __post_init__(self) -> None:
         check_integer(self.state_dim, "state_dim", minimum=1)
         check_integer(self.action_dim, "action_dim", minimum=1)
+        if not isinstance(self.state_dependent_std, bool):
+            raise TypeError(f"state_dependent_std must be True or False, got {self.state_dependent_std!r}")
 
     @property
     def shape(self) -> tuple[int]:
-        """The shape ``(m k + 2 m,)`` of :math:`\\theta`."""
-        return (self.action_dim * self.state_dim + 2 * self.action_dim,)
+        """The shape ``(m k + 2 m,)`` of :math:`\\theta`, or ``(2 m k + 2 m,)`` with a state-dependent spread."""
+        m, k = self.action_dim, self.state_dim
+        return (m * k * (1 + self.state_dependent_std) + 2 * m,)
 
-    def unpack(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Split :math:`\\theta` into :math:`(W, b, \\ell)`."""
+    def unpack(self, theta) -> tuple[np.ndarray, ...]:
+        """Split :math:`\\theta` into :math:`(W, b, c)`, or :math:`(W, b, c, L)` with a state-dependent spread."""
         theta = _theta(theta, self.shape)
         m, k = self.action_dim, self.state_dim
-        W, b, ell = np.split(theta, [m * k, m * k + m])
-        return W.reshape(m, k), b, ell
+        W, b, c, L = np.split(theta, [m * k, m * k + m, m * k + 2 * m])
+        if self.state_dependent_std:
+            return W.reshape(m, k), b, c, L.reshape(m, k)
+        return W.reshape(m, k), b, c
 
-    def pack(self, W, b, log_std) -> np.ndarray:
-        """Join :math:`(W, b, \\ell)` into :math:`\\theta`."""
+    def pack(self, W, b, log_std, log_std_gain=None) -> np.ndarray:
+        """Join :math:`(W, b, c)`, and with a state-dependent spread the gain :math:`L`, into :math:`\\theta`."""
         m, k = self.action_dim, self.state_dim
-        W = as_float_array(W, "W", shape=(m, k))
-        b = as_float_array(b, "b", shape=(m,))
-        ell = as_float_array(log_std, "log_std", shape=(m,))
-        return np.concatenate([W.ravel(), b, ell])
+        parts = [
+            as_float_array(W, "W", shape=(m, k)).ravel(),
+            as_float_array(b, "b", shape=(m,)),
+            as_float_array(log_std, "log_std", shape=(m,)),
+        ]
+        if self.state_dependent_std:
+            if log_std_gain is None:
+                raise ValueError(f"log_std_gain, the gain L of shape {(m, k)}, is needed with state_dependent_std=True")
+            parts.append(as_float_array(log_std_gain, "log_std_gain", shape=(m, k)).ravel())
+        elif log_std_gain is not None:
+            raise ValueError("log_std_gain is only a parameter of a GaussianPolicy with state_dependent_std=True")
+        return np.concatenate(parts)
 
     def init(self, rng: np.random.Generator, log_std: float = 0.0) -> np.ndarray:
-        """Zero mean map and :math:`\\ell = ` ``log_std``; ``rng`` is accepted for a uniform interface."""
+        """Zero mean map, :math:`c = ` ``log_std`` and :math:`L = 0`; ``rng`` is accepted for a uniform interface."""
         check_generator(rng)
         m, k = self.action_dim, self.state_dim
-        return self.pack(np.zeros((m, k)), np.zeros(m), np.full(m, float(log_std)))
+        gain = np.zeros((m, k)) if self.state_dependent_std else None
+        return self.pack(np.zeros((m, k)), np.zeros(m), np.full(m, float(log_std)), gain)
 
     def _states(self, states) -> np.ndarray:
         return as_float_array(states, "states", shape=(None, self.state_dim))
@@ -456,41 +487,59 @@ class GaussianPolicy:
     def _actions(self, actions, m: int) -> np.ndarray:
         return as_float_array(actions, "actions", shape=(m, self.action_dim))
 
+    def _spread(self, theta, states) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(W, b, s, ell)`` with ``ell`` the log standard deviations, shape (m,) or, state-dependent, (n, m)."""
+        W, b, c, *L = self.unpack(theta)
+        s = self._states(states)
+        return W, b, s, (c + s @ L[0].T if L else c)
+
     def mean(self, theta, states) -> np.ndarray:
-        """:math:`\\mu_\\theta(s_j) = W s_j + b`, shape ``(m, action_dim)``."""
-        W, b, _ = self.unpack(theta)
+        """:math:`\\mu_\\theta(s_j) = W s_j + b`, shape ``(n, action_dim)``."""
+        W, b, *_ = self.unpack(theta)
         return _gaussian_mean_unchecked(W, b, self._states(states))
 
+    def std(self, theta, states) -> np.ndarray:
+        """The standard deviations :math:`e^{\\ell_\\theta(s_j)}`, shape ``(n, action_dim)``."""
+        _, _, s, ell = self._spread(theta, states)
+        return np.broadcast_to(np.exp(ell), (s.shape[0], self.action_dim)).copy()
+
     def _z(self, theta, states, actions):
-        W, b, ell = self.unpack(theta)
-        s = self._states(states)
+        W, b, s, ell = self._spread(theta, states)
         a = self._actions(actions, s.shape[0])
         return s, (a - _gaussian_mean_unchecked(W, b, s)) * np.exp(-ell), ell
 
     def log_prob(self, theta, states, actions) -> np.ndarray:
         _, z, ell = self._z(theta, states, actions)
-        return -0.5 * np.sum(z**2, axis=1) - ell.sum() - 0.5 * self.action_dim * np.log(2 * np.pi)
+        log_det = ell.sum(axis=-1)
+        return -0.5 * np.sum(z**2, axis=1) - log_det - 0.5 * self.action_dim * np.log(2 * np.pi)
 
     def grad_log_prob(self, theta, states, actions) -> np.ndarray:
-        """The scores, shape ``(m, d)``."""
+        """The scores, shape ``(n, d)``."""
         s, z, ell = self._z(theta, states, actions)
+        n, mk = s.shape[0], self.action_dim * self.state_dim
         g_b = z * np.exp(-ell)
-        g_W = (g_b[:, :, None] * s[:, None, :]).reshape(s.shape[0], g_b.shape[1] * s.shape[1])
-        return np.concatenate([g_W, g_b, z**2 - 1.0], axis=1)
+        g_c = z**2 - 1.0
+        blocks = [(g_b[:, :, None] * s[:, None, :]).reshape(n, mk), g_b, g_c]
+        if self.state_dependent_std:
+            blocks.append((g_c[:, :, None] * s[:, None, :]).reshape(n, mk))
+        return np.concatenate(blocks, axis=1)
 
     def weighted_grad_log_prob(self, theta, states, actions, weights) -> np.ndarray:
         s, z, ell = self._z(theta, states, actions)
         w = _weights(weights, s.shape[0])
         g_b = z * np.exp(-ell) * w[:, None]
-        return np.concatenate([(g_b.T @ s).ravel(), g_b.sum(0), ((z**2 - 1.0) * w[:, None]).sum(0)])
+        g_c = (z**2 - 1.0) * w[:, None]
+        blocks = [(g_b.T @ s).ravel(), g_b.sum(0), g_c.sum(0)]
+        if self.state_dependent_std:
+            blocks.append((g_c.T @ s).ravel())
+        return np.concatenate(blocks)
 
     def sample(self, theta, states, rng: np.random.Generator) -> np.ndarray:
-        """Sample :math:`a_j = \\mu_\\theta(s_j) + e^{\\ell} \\odot \\xi_j`, shape ``(m, action_dim)``.
+        """Sample :math:`a_j = \\mu_\\theta(s_j) + e^{\\ell_\\theta(s_j)} \\odot \\xi_j`, shape ``(n, action_dim)``.
 
         Here :math:`\\xi_j \\sim \\mathcal N(0, I)` are independent.
         """
-        W, b, ell = self.unpack(theta)
-        s = self._states(states)
+        W, b, s, ell = self._spread(theta, states)
         return _gaussian_sample_unchecked(W, b, np.exp(ell), s, check_generator(rng))
 
     def _sampler(self, theta, states) -> Callable[[np.ndarray, np.random.Generator], np.ndarray]:
@@ -500,6 +549,8 @@ class GaussianPolicy:
         nothing, so it must be given float states of that shape and a generator. It
         makes the same draws as :meth:`sample`.
         """
-        W, b, ell = self.unpack(theta)
+        W, b, c, *L = self.unpack(theta)
         self._states(states)
-        return partial(_gaussian_sample_unchecked, W, b, np.exp(ell))
+        if L:
+            return partial(_gaussian_state_std_sample_unchecked, W, b, c, L[0])
+        return partial(_gaussian_sample_unchecked, W, b, np.exp(c))

@@ -74,14 +74,16 @@ def test_neural_softmax_parameter_layout_and_logits():
                                rtol=1e-12)
 
 
+@pytest.mark.parametrize("state_dependent_std", [False, True], ids=["fixed-std", "state-std"])
 @pytest.mark.parametrize(("state_dim", "action_dim"), [(2, 1), (3, 2)])
-def test_gaussian_scores_equal_finite_differences(state_dim, action_dim):
+def test_gaussian_scores_equal_finite_differences(state_dim, action_dim, state_dependent_std):
     rng = np.random.default_rng(3)
-    policy = GaussianPolicy(state_dim, action_dim)
+    policy = GaussianPolicy(state_dim, action_dim, state_dependent_std)
     theta = 0.5 * rng.standard_normal(policy.shape)
     states = rng.standard_normal((6, state_dim))
     actions = rng.standard_normal((6, action_dim))
-    _check_scores_by_finite_differences(policy, theta, states, actions, rng.standard_normal(6), 1e-7)
+    scale = np.abs(policy.grad_log_prob(theta, states, actions)).max()
+    _check_scores_by_finite_differences(policy, theta, states, actions, rng.standard_normal(6), 1e-9 * max(scale, 100))
 
 
 def test_gaussian_log_prob_is_the_normal_density():
@@ -100,6 +102,38 @@ def test_gaussian_log_prob_is_the_normal_density():
     np.testing.assert_array_equal(W2, W)
     np.testing.assert_array_equal(b2, b)
     np.testing.assert_array_equal(ell2, ell)
+
+
+def test_state_dependent_gaussian_log_prob_is_the_normal_density_with_std_exp_c_plus_Ls():
+    policy = GaussianPolicy(2, 2, state_dependent_std=True)
+    W, b = np.array([[1.0, -2.0], [0.5, 0.0]]), np.array([0.1, -0.3])
+    c, L = np.array([0.2, -1.0]), np.array([[0.5, 0.0], [-1.0, 2.0]])
+    theta = policy.pack(W, b, c, L)
+    assert theta.shape == policy.shape == (12,)
+    s, a = np.array([[0.3, 0.7]]), np.array([[-1.0, 0.4]])
+    mu, sd = W @ s[0] + b, np.exp(c + L @ s[0])
+    density = math.prod(
+        math.exp(-0.5 * ((a[0, i] - mu[i]) / sd[i]) ** 2) / (sd[i] * math.sqrt(2 * math.pi)) for i in range(2)
+    )
+    assert policy.log_prob(theta, s, a)[0] == pytest.approx(math.log(density), rel=1e-13)
+    np.testing.assert_allclose(policy.std(theta, s), sd[None], rtol=1e-14)
+    for part, expected in zip(policy.unpack(theta), (W, b, c, L), strict=True):
+        np.testing.assert_array_equal(part, expected)
+
+
+def test_state_dependent_gaussian_with_zero_gain_is_the_fixed_spread_policy():
+    """With L = 0 the two parameterizations give the same density, scores (first blocks) and draws."""
+    rng = np.random.default_rng(7)
+    fixed, varying = GaussianPolicy(3, 2), GaussianPolicy(3, 2, state_dependent_std=True)
+    theta = 0.5 * rng.standard_normal(fixed.shape)
+    theta_v = np.concatenate([theta, np.zeros(6)])
+    states, actions = rng.standard_normal((5, 3)), rng.standard_normal((5, 2))
+    np.testing.assert_array_equal(varying.log_prob(theta_v, states, actions), fixed.log_prob(theta, states, actions))
+    np.testing.assert_array_equal(varying.grad_log_prob(theta_v, states, actions)[:, : fixed.shape[0]],
+                                  fixed.grad_log_prob(theta, states, actions))
+    np.testing.assert_array_equal(varying.std(theta_v, states), fixed.std(theta, states))
+    np.testing.assert_array_equal(varying.sample(theta_v, states, np.random.default_rng(1)),
+                                  fixed.sample(theta, states, np.random.default_rng(1)))
 
 
 def test_direct_scores_along_tangent_directions_equal_finite_differences():
@@ -153,11 +187,13 @@ def test_scores_of_an_empty_batch_have_shape_zero_by_theta():
     """A trajectory that starts in an absorbing state has no sampled steps: m = 0."""
     neural = NeuralSoftmaxPolicy(np.eye(S), A, hidden=3)
     gauss = GaussianPolicy(2, 1)
+    gauss_state = GaussianPolicy(2, 1, state_dependent_std=True)
     cases = [
         (DirectPolicy(S, A), np.full((S, A), 1 / A), np.zeros(0, int), np.zeros(0, int)),
         (SoftmaxPolicy(S, A), np.zeros((S, A)), np.zeros(0, int), np.zeros(0, int)),
         (neural, np.ones(neural.shape), np.zeros(0, int), np.zeros(0, int)),
         (gauss, np.ones(gauss.shape), np.zeros((0, 2)), np.zeros((0, 1))),
+        (gauss_state, np.ones(gauss_state.shape), np.zeros((0, 2)), np.zeros((0, 1))),
     ]
     for policy, theta, states, actions in cases:
         assert policy.grad_log_prob(theta, states, actions).shape == (0, *policy.shape)
@@ -232,9 +268,21 @@ def test_gaussian_samples_have_the_policy_mean_and_standard_deviation():
     np.testing.assert_allclose(a.std(axis=0), [0.3, 2.0], rtol=0.02)
 
 
-def test_gaussian_sampler_draws_exactly_what_sample_draws():
-    policy = GaussianPolicy(2, 2)
-    theta = policy.pack([[1.0, 0.5], [0.0, -1.0]], [0.5, 0.0], [math.log(0.3), math.log(2.0)])
+def test_state_dependent_gaussian_samples_spread_as_exp_c_plus_Ls_in_each_state():
+    policy = GaussianPolicy(2, 1, state_dependent_std=True)
+    theta = policy.pack([[1.0, 0.0]], [0.5], [math.log(0.3)], [[1.0, -0.5]])
+    n = 40_000
+    for state in ([0.0, 0.0], [1.0, 0.0], [0.0, 2.0]):
+        a = policy.sample(theta, np.tile([state], (n, 1)), np.random.default_rng(10))[:, 0]
+        sd = 0.3 * math.exp(state[0] - 0.5 * state[1])
+        assert abs(a.mean() - (state[0] + 0.5)) < 4 * sd / math.sqrt(n)
+        assert a.std() == pytest.approx(sd, rel=0.02)
+
+
+@pytest.mark.parametrize("state_dependent_std", [False, True], ids=["fixed-std", "state-std"])
+def test_gaussian_sampler_draws_exactly_what_sample_draws(state_dependent_std):
+    policy = GaussianPolicy(2, 2, state_dependent_std)
+    theta = 0.5 * np.random.default_rng(3).standard_normal(policy.shape)
     states = np.random.default_rng(1).standard_normal((6, 2))
     draw = policy._sampler(theta, states)
     rng_fast, rng_public = np.random.default_rng(2), np.random.default_rng(2)
@@ -266,6 +314,10 @@ def test_initial_parameters():
     np.testing.assert_allclose(neural.probs(neural.init(rng)), 1.0 / A, rtol=1e-14)
     gauss = GaussianPolicy(3, 2)
     np.testing.assert_array_equal(gauss.unpack(gauss.init(rng, log_std=-1.0))[2], [-1.0, -1.0])
+    varying = GaussianPolicy(3, 2, state_dependent_std=True)
+    *_, c, L = varying.unpack(varying.init(rng, log_std=-1.0))
+    np.testing.assert_array_equal(c, [-1.0, -1.0])
+    np.testing.assert_array_equal(L, np.zeros((2, 3)))
 
 
 # --- the projection onto the simplex --------------------------------------------------
@@ -399,6 +451,15 @@ def test_gaussian_policy_rejects_bad_shapes():
         policy.log_prob(theta, np.zeros((1, 2)), [[np.nan]])
     with pytest.raises(ValueError, match="W must have shape"):
         policy.pack(np.zeros((2, 2)), [0.0], [0.0])
+    with pytest.raises(ValueError, match="only a parameter of a GaussianPolicy with state_dependent_std=True"):
+        policy.pack(np.zeros((1, 2)), [0.0], [0.0], log_std_gain=np.zeros((1, 2)))
+    varying = GaussianPolicy(2, 1, state_dependent_std=True)
+    with pytest.raises(ValueError, match="log_std_gain, the gain L of shape"):
+        varying.pack(np.zeros((1, 2)), [0.0], [0.0])
+    with pytest.raises(ValueError, match="log_std_gain must have shape"):
+        varying.pack(np.zeros((1, 2)), [0.0], [0.0], log_std_gain=np.zeros((2, 1)))
+    with pytest.raises(TypeError, match="state_dependent_std must be True or False"):
+        GaussianPolicy(2, 1, state_dependent_std=1)
 
 
 def test_gaussian_sample_rejects_bad_theta_states_and_rng():

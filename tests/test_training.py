@@ -192,9 +192,11 @@ class _CheckedGaussian:
         return self.policy.sample(theta, states, rng)
 
 
-def test_rollout_of_a_policy_without_a_fast_path_draws_the_same_episodes():
-    policy = GaussianPolicy(2, 1)
-    theta = policy.pack([[-2.0, -0.5]], [0.0], [0.0])
+@pytest.mark.parametrize("state_dependent_std", [False, True], ids=["fixed-std", "state-std"])
+def test_rollout_of_a_policy_without_a_fast_path_draws_the_same_episodes(state_dependent_std):
+    policy = GaussianPolicy(2, 1, state_dependent_std)
+    gain = [[1.0, -0.5]] if state_dependent_std else None
+    theta = policy.pack([[-2.0, -0.5]], [0.0], [0.0], gain)
     fast = rollout(PendulumBalanceEnv(num_envs=7), policy, theta, 40, 7, np.random.default_rng(13))
     plain = rollout(PendulumBalanceEnv(num_envs=7), _CheckedGaussian(policy), theta, 40, 7,
                     np.random.default_rng(13))
