@@ -9,8 +9,9 @@
   setting), which is what the script falls back to. And the theme's top bar, which on a
   wide screen holds nothing but a second search field above the sidebar's, is left out.
 
-And three accessibility fixes (WCAG 2.5.3, "label in name": a control's accessible name must
-contain its visible text, which axe-core rates serious) to the theme's and myst-nb's markup:
+And accessibility fixes to the theme's, myst-nb's and docutils' markup, the first three for
+WCAG 2.5.3 ("label in name": a control's accessible name must contain its visible text, which
+axe-core rates serious):
 
 * the search field button reads "Search Ctrl+K" but is named "Search": it is named by its
   text;
@@ -19,7 +20,10 @@ contain its visible text, which axe-core rates serious) to the theme's and myst-
 * a hidden code cell's toggle reads "Show code cell source" but is named "Toggle hidden
   content": it is named by its text;
 * docutils marks each reference of a bibliography list with the deprecated ARIA role
-  ``doc-biblioentry``, which a ``role="list"`` may not hold: they become list items.
+  ``doc-biblioentry``, which a ``role="list"`` may not hold: they become list items;
+* the book's title at the top of the sidebar, a link to the first page, lies outside every
+  landmark, so a screen reader's landmark list skips it: it becomes a navigation landmark
+  named "Book".
 
 ``static/book_html.css`` darkens links inside the tinted theorem and exercise boxes to a
 contrast of 4.5:1 (WCAG 2 AA), and wraps long code lines in print so that none is cut off
@@ -37,6 +41,8 @@ _LABEL_IN_NAME = [
     (re.compile(r'(<i class="theme-switch [^"]*"[^>]*?)\s+title="[^"]*"'), r"\1"),
     (re.compile(r'<summary aria-label="Toggle hidden content">'), "<summary>"),
     (re.compile(r'(<div class="citation"[^>]*?) role="doc-biblioentry"'), r'\1 role="listitem"'),
+    (re.compile(r'<div class="sidebar-primary-item">(\s*<a class="navbar-brand logo".*?</a>)</div>', re.S),
+     r'<nav class="sidebar-primary-item" aria-label="Book">\1</nav>'),
 ]
 
 

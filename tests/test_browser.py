@@ -40,7 +40,6 @@ from browser_utils import (
 
 SCREENSHOTS = BOOK_ROOT / "_build" / "screenshots"
 PHONE_SCREENSHOTS = os.environ.get("BOOK_PHONE_SCREENSHOTS") == "1"
-SERIOUS = {"serious", "critical"}
 
 
 def _axe_source() -> str:
@@ -345,30 +344,26 @@ def test_solution_toggles_open_and_close(reports, built_book):
     assert not failures, "\n".join(failures)
 
 
-def test_accessibility_axe(reports, summary):
-    serious, lesser = [], Counter()
+def test_accessibility_axe_finds_no_violation_of_any_impact(reports, summary):
+    found, by_rule = [], Counter()
     versions = set()
     for page, r in reports.items():
         if "error" in r.axe:
-            serious.append(f"{page}: axe failed to run: {r.axe['error']}")
+            found.append(f"{page}: axe failed to run: {r.axe['error']}")
             continue
         versions.add(r.axe["version"])
         for v in r.axe["violations"]:
-            if v["impact"] in SERIOUS:
-                serious.append(
-                    f"{page}: [{v['impact']}] {v['id']}: {v['help']} ({v['count']} nodes, "
-                    f"e.g. {v['targets']})"
-                )
-            else:
-                lesser[(v["impact"], v["id"])] += v["count"]
-    total = sum(lesser.values())
-    detail = ", ".join(f"{rule} [{impact}] x{n}" for (impact, rule), n in sorted(lesser.items()))
+            found.append(
+                f"{page}: [{v['impact']}] {v['id']}: {v['help']} ({v['count']} nodes, e.g. {v['targets']})"
+            )
+            by_rule[(v["impact"], v["id"])] += v["count"]
+    detail = ", ".join(f"{rule} [{impact}] x{n}" for (impact, rule), n in sorted(by_rule.items()))
     summary.append(
-        f"axe-core {'/'.join(sorted(versions))}: {len(serious)} serious/critical violations, "
-        f"{total} lesser nodes over {len(reports)} pages ({detail or 'none'})"
+        f"axe-core {'/'.join(sorted(versions))}: {len(found)} violations over {len(reports)} pages "
+        f"({detail or 'none'})"
     )
     print(summary[-1])
-    assert not serious, "axe violations of impact serious or critical:\n" + "\n".join(serious)
+    assert not found, "axe violations:\n" + "\n".join(found)
 
 
 def test_screenshots_saved(reports):
