@@ -43,7 +43,11 @@ def rollout(env, policy, theta, horizon: int, n: int, rng: np.random.Generator) 
     remaining steps are masked out, with zero reward. The policy's actions reach
     the simulator with their own dtype (integers for a discrete action space, given
     to a single environment in the shape of its ``action_space``) and are recorded
-    as floats.
+    as floats. A simulator whose observations are state indices (a ``Discrete``
+    observation space, as in Gymnasium's toy-text environments) is driven by a
+    tabular policy such as :class:`~lib.policies.SoftmaxPolicy`: its states and
+    actions are then recorded as integers, as :func:`~lib.mdp.sample_trajectories`
+    records them.
 
     Parameters
     ----------
@@ -66,20 +70,29 @@ def rollout(env, policy, theta, horizon: int, n: int, rng: np.random.Generator) 
     -------
     Trajectories
         ``states`` of shape ``(n, H + 2, k)`` (float), ``actions`` of shape
-        ``(n, H + 1, m)``, ``rewards`` and ``mask`` of shape ``(n, H + 1)``.
+        ``(n, H + 1, m)``, ``rewards`` and ``mask`` of shape ``(n, H + 1)``; with
+        state indices, ``states`` of shape ``(n, H + 2)`` and ``actions`` of shape
+        ``(n, H + 1)``, both ``intp``.
     """
     horizon = check_integer(horizon, "horizon")
     n = check_integer(n, "n", minimum=1)
     rng = check_generator(rng)
+    indexed = _indexed_observations(env)
     if getattr(env, "num_envs", None) == n:
-        return _rollout_batch(env, policy, theta, horizon, n, rng)
-    episodes = [_rollout_batch(_Single(env), policy, theta, horizon, 1, rng) for _ in range(n)]
+        return _rollout_batch(env, policy, theta, horizon, n, rng, indexed)
+    episodes = [_rollout_batch(_Single(env), policy, theta, horizon, 1, rng, indexed) for _ in range(n)]
     return Trajectories(
         np.concatenate([e.states for e in episodes]),
         np.concatenate([e.actions for e in episodes]),
         np.concatenate([e.rewards for e in episodes]),
         np.concatenate([e.mask for e in episodes]),
     )
+
+
+def _indexed_observations(env) -> bool:
+    """Whether ``env`` observes state indices: a ``Discrete`` space (an ``n`` and the shape ``()``)."""
+    space = getattr(env, "single_observation_space", None) or getattr(env, "observation_space", None)
+    return hasattr(space, "n") and getattr(space, "shape", None) == ()
 
 
 class _Single:
@@ -92,15 +105,17 @@ class _Single:
 
     def reset(self, seed=None):
         obs, info = self.env.reset(seed=seed)
-        return np.atleast_1d(np.asarray(obs, float))[None], info
+        return np.atleast_1d(np.asarray(obs))[None], info
 
     def step(self, action):
         action = np.asarray(action)[0]
         shape = getattr(getattr(self.env, "action_space", None), "shape", None)
-        if shape is not None and action.size == int(np.prod(shape)):
+        if shape == ():
+            action = action.reshape(()).item()
+        elif shape is not None and action.size == int(np.prod(shape)):
             action = action.reshape(shape)
         obs, reward, terminated, truncated, info = self.env.step(action)
-        obs = np.atleast_1d(np.asarray(obs, float))[None]
+        obs = np.atleast_1d(np.asarray(obs))[None]
         return obs, np.array([reward], float), np.array([terminated]), np.array([truncated]), info
 
 
@@ -117,32 +132,44 @@ def _sampler(policy, theta, states: np.ndarray) -> Callable[[np.ndarray, np.rand
     return fast(theta, states)
 
 
-def _rollout_batch(env, policy, theta, horizon: int, n: int, rng) -> Trajectories:
+def _observations(obs, n: int, indexed: bool) -> np.ndarray:
+    """A batch of observations as float vectors ``(n, k)`` or, ``indexed``, state indices ``(n,)``."""
+    if not indexed:
+        return np.asarray(obs, float).reshape(n, -1)
+    obs = np.asarray(obs).reshape(n)
+    if not np.issubdtype(obs.dtype, np.integer):
+        raise TypeError(f"a Discrete observation space must give integer states, got {obs.dtype}")
+    return obs.astype(np.intp)
+
+
+def _rollout_batch(env, policy, theta, horizon: int, n: int, rng, indexed: bool = False) -> Trajectories:
     obs, _ = env.reset(seed=_seed(rng))
-    obs = np.asarray(obs, float).reshape(n, -1)
+    obs = _observations(obs, n, indexed)
     draw = _sampler(policy, theta, obs)
-    states = np.zeros((n, horizon + 2, obs.shape[1]))
+    states = np.zeros((n, horizon + 2, *obs.shape[1:]), dtype=obs.dtype)
     rewards = np.zeros((n, horizon + 1))
     mask = np.zeros((n, horizon + 1), dtype=bool)
     actions = None
     alive = np.ones(n, dtype=bool)
     states[:, 0] = obs
+    alive_column = alive if indexed else alive[:, None]
     for t in range(horizon + 1):
-        a = np.asarray(draw(obs, rng)).reshape(n, -1)
+        a = np.asarray(draw(obs, rng))
+        a = a.reshape(n) if indexed else a.reshape(n, -1)
         if actions is None:
-            actions = np.zeros((n, horizon + 1, a.shape[1]))
+            actions = np.zeros((n, horizon + 1, *a.shape[1:]), dtype=np.intp if indexed else float)
         actions[:, t] = a
         obs_next, reward, terminated, truncated, _ = env.step(a)
-        obs_next = np.asarray(obs_next, float).reshape(n, -1)
+        obs_next = _observations(obs_next, n, indexed)
         rewards[:, t] = np.asarray(reward, float).reshape(n)
         mask[:, t] = alive
-        states[:, t + 1] = np.where(alive[:, None], obs_next, states[:, t])
+        states[:, t + 1] = np.where(alive_column, obs_next, states[:, t])
         alive &= ~(np.asarray(terminated, bool).reshape(n) | np.asarray(truncated, bool).reshape(n))
         obs = states[:, t + 1]
         if not alive.any():
             states[:, t + 2:] = states[:, t + 1: t + 2]
             break
-    actions[~mask] = 0.0
+    actions[~mask] = 0
     rewards[~mask] = 0.0
     return Trajectories(states, actions, rewards, mask)
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import itertools
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from _enumerate import random_mdp
@@ -173,7 +174,6 @@ def test_value_iteration_meets_its_tolerance():
 
 
 def _frozen_lake(slippery: bool):
-    gym = pytest.importorskip("gymnasium")
     return gym.make("FrozenLake-v1", is_slippery=slippery)
 
 

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from lib.grading.codec import MAX_ELEMENTS, decode, encode, encode_input, run_question
 from lib.grading.compare import compare_value, score_question
@@ -31,7 +32,6 @@ def test_non_finite_floats_are_tagged_not_lost():
 
 
 def test_sympy_values_become_floats():
-    sp = pytest.importorskip("sympy")
     assert roundtrip(sp.pi) == pytest.approx(np.pi)
     np.testing.assert_allclose(roundtrip(sp.Matrix([[0, sp.pi]])), [[0.0, np.pi]])
 

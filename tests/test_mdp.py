@@ -8,6 +8,7 @@ values to compare with; the sampler is checked against them by a chi-square test
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from _enumerate import (
@@ -396,7 +397,6 @@ def test_from_gymnasium_sums_duplicates_expects_rewards_and_absorbs_terminals():
 
 @pytest.mark.parametrize("slippery", [False, True])
 def test_from_gymnasium_frozen_lake_rows_absorbing_holes_and_goal(slippery):
-    gym = pytest.importorskip("gymnasium")
     env = gym.make("FrozenLake-v1", is_slippery=slippery)
     mdp = FiniteMDP.from_gymnasium(env, gamma=0.95)
     desc = env.unwrapped.desc.ravel()

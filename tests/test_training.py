@@ -10,22 +10,26 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from _enumerate import random_mdp
 
 from lib import (
     DirectPolicy,
+    FiniteMDP,
     GaussianPolicy,
     SoftmaxPolicy,
     backward_recursion,
     discounted_return,
+    exact_policy_gradient,
     expected_return,
     gridworld,
     reinforce,
     reinforce_gradient,
     rollout,
     sample_trajectories,
+    state_distributions,
 )
 from lib.pendulum import PendulumBalanceEnv
 
@@ -205,7 +209,6 @@ def test_rollout_of_a_policy_without_a_fast_path_draws_the_same_episodes(state_d
 
 
 def test_rollout_on_gymnasium_pendulum_truncates_and_matches_its_cost():
-    gym = pytest.importorskip("gymnasium")
     env = gym.make("Pendulum-v1", max_episode_steps=6)
     policy = GaussianPolicy(3, 1)
     rng = np.random.default_rng(8)
@@ -224,6 +227,50 @@ def test_rollout_on_gymnasium_pendulum_truncates_and_matches_its_cost():
     assert len({tuple(traj.states[i, 0]) for i in range(n)}) == n
 
 
+def test_rollout_on_frozen_lake_records_state_indices_with_the_exact_return_and_length():
+    """A toy-text environment with a tabular policy: integer records, and the exact J_H and mean length."""
+    H, n = 30, 3000
+    env = gym.make("FrozenLake-v1", is_slippery=True, max_episode_steps=H + 1)
+    mdp = FiniteMDP.from_gymnasium(env, gamma=1.0)
+    policy = SoftmaxPolicy(16, 4)
+    theta = policy.init(np.random.default_rng(0), scale=1.0)
+    traj = rollout(env, policy, theta, H, n, np.random.default_rng(1))
+    assert traj.states.shape == (n, H + 2) and traj.actions.shape == (n, H + 1)
+    assert traj.states.dtype == traj.actions.dtype == np.intp
+    lengths = _check_masks(traj, H)
+    assert np.all(mdp.absorbing[traj.states[np.arange(n), lengths]] | (lengths == H + 1))
+    success = expected_return(mdp, policy, theta, H)
+    mean_length = state_distributions(mdp, policy, theta, H)[:, ~mdp.absorbing].sum()
+    returns = traj.rewards.sum(axis=1)
+    assert abs(returns.mean() - success) < 4 * math.sqrt(success * (1 - success) / n)
+    assert abs(lengths.mean() - mean_length) < 4 * lengths.std() / math.sqrt(n)
+
+
+def test_reinforce_gradient_from_frozen_lake_rollouts_is_the_exact_gradient_within_its_error():
+    H = 20
+    env = gym.make("FrozenLake-v1", is_slippery=True, max_episode_steps=H + 1)
+    mdp = FiniteMDP.from_gymnasium(env, gamma=1.0)
+    policy = SoftmaxPolicy(16, 4)
+    theta = policy.init(np.random.default_rng(2), scale=1.0)
+    rng = np.random.default_rng(3)
+    batches = np.array([reinforce_gradient(rollout(env, policy, theta, H, 100, rng), policy, theta, 1.0)
+                        for _ in range(30)])
+    se = batches.std(axis=0, ddof=1) / math.sqrt(len(batches))
+    exact = exact_policy_gradient(mdp, policy, theta, H)
+    varying = se > 0
+    assert np.all(np.abs(batches.mean(axis=0) - exact)[varying] < 4.5 * se[varying])
+    np.testing.assert_array_equal(batches.mean(axis=0)[~varying], 0.0)
+
+
+def test_reinforce_trains_a_tabular_policy_on_a_toy_text_environment():
+    env = gym.make("FrozenLake-v1", is_slippery=False, max_episode_steps=16)
+    policy = SoftmaxPolicy(16, 4)
+    theta, history = reinforce(env, policy, np.zeros(policy.shape), horizon=15, n_episodes=20, n_iterations=5,
+                               step_size=1.0, rng=np.random.default_rng(4))
+    assert theta.shape == (16, 4) and np.all(np.isfinite(theta))
+    assert history["estimated_return"].shape == (6,) and "exact_return" not in history
+
+
 class _LinearThreshold:
     """A deterministic discrete policy for CartPole: push right (1) when θ · s > 0."""
 
@@ -233,7 +280,6 @@ class _LinearThreshold:
 
 def test_rollout_on_gymnasium_cartpole_masks_after_termination():
     """CartPole ends when |x| > 2.4 or |angle| > 12°; every step before pays 1."""
-    gym = pytest.importorskip("gymnasium")
     env = gym.make("CartPole-v1")
     theta = np.random.default_rng(10).standard_normal(4) * [0.0, 0.0, -1.0, -1.0] - [0, 0, 0.5, 0.5]
     H, n = 60, 5
