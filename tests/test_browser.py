@@ -125,6 +125,23 @@ axe.run(document, {resultTypes: ['violations'], reporter: 'no-passes'}).then(
 """
 
 
+_TOO_WIDE = r"""
+const found = [];
+document.querySelectorAll('mjx-container').forEach((el) => {
+  if (el.closest('table')) return;
+  const display = el.getAttribute('display') === 'true';
+  if (!display && el.closest('mjx-container[display="true"]')) return;
+  const box = (display ? el.closest('div.math, .cell_output, .output') : null) || el.parentElement;
+  const width = display ? el.scrollWidth : el.getBoundingClientRect().width;
+  const room = box.getBoundingClientRect().right - el.getBoundingClientRect().left;
+  if (width > (display ? box.clientWidth : room) + 2) {
+    found.push({display, width: Math.round(width), text: (el.textContent || '').slice(0, 80)});
+  }
+});
+return found;
+"""
+
+
 @dataclass
 class PageReport:
     """What one visit of one page found."""
@@ -139,6 +156,7 @@ class PageReport:
     screenshot: Path | None = None
     heading: str = ""
     pdf: bytes = b""
+    too_wide: list[dict] = field(default_factory=list)
 
 
 @pytest.fixture(scope="session")
@@ -239,12 +257,13 @@ def reports(built_book, book_url, browser, summary) -> dict[str, PageReport]:
         browser.execute_script("window.scrollTo(0, 0)")
         report.screenshot = SCREENSHOTS / _screenshot_name(page)
         browser.save_screenshot(str(report.screenshot))
+        resize(browser, PHONE)
+        report.too_wide = browser.execute_script(_TOO_WIDE)
         if PHONE_SCREENSHOTS:
-            resize(browser, PHONE)
             browser.execute_script("window.scrollTo(0, 0)")
             browser.save_screenshot(str(SCREENSHOTS / "phone" / _screenshot_name(page)))
-            resize(browser, DESKTOP)
-        seconds["screenshots"] += time.perf_counter() - started
+        resize(browser, DESKTOP)
+        seconds["screenshots and phone width"] += time.perf_counter() - started
         started = time.perf_counter()
         report.toggles = _exercise_toggles(browser)
         seconds["toggles"] += time.perf_counter() - started
@@ -364,6 +383,14 @@ def test_accessibility_axe_finds_no_violation_of_any_impact(reports, summary):
     )
     print(summary[-1])
     assert not found, "axe violations:\n" + "\n".join(found)
+
+
+def test_every_formula_fits_a_phone_screen(reports):
+    """At 390 px no display formula scrolls sideways and no inline formula runs past its line."""
+    failures = _failures(reports, lambda r: [
+        f"{'display' if f['display'] else 'inline'} formula {f['width']} px wide: {f['text']!r}" for f in r.too_wide
+    ])
+    assert not failures, "formulas too wide for a phone:\n" + "\n".join(failures)
 
 
 def test_screenshots_saved(reports):
