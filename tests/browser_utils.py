@@ -175,6 +175,9 @@ PHONE = (390, 844)
 def chromium(window: tuple[int, int] = DESKTOP):
     """Start headless Chromium with its console log recorded and the network cut off.
 
+    Headless Chromium opens no window narrower than 500 px, whatever ``window`` asks for;
+    for a phone's 390 px start it at ``DESKTOP`` and call :func:`resize` with ``PHONE``.
+
     Returns
     -------
     selenium.webdriver.Chrome
