@@ -169,6 +169,11 @@ def gym_loop(env, pi: np.ndarray, n: int, horizon: int, rng: np.random.Generator
     return returns, lengths
 
 
+def _sample_batches(mdp: FiniteMDP, policy, theta, n: int, k: int, rng: np.random.Generator) -> list:
+    """``k`` batches of ``n`` episodes back to back, as a long run in batches of ``n`` draws them."""
+    return [lib.sample_trajectories(mdp, policy, theta, HORIZON, n, rng) for _ in range(k)]
+
+
 def row_sampling(cfg: Config) -> RowResult:
     """Row 1: episodes per second, :func:`lib.sample_trajectories` against a Gymnasium loop."""
     res = RowResult()
@@ -178,6 +183,7 @@ def row_sampling(cfg: Config) -> RowResult:
     batches = (100, 1000) if cfg.quick else (1000, 10000)
     repeats = 2 if cfg.quick else 7
     n_gym = 100 if cfg.quick else 2000
+    n_lib = 10 * batches[-1]
     rng = np.random.default_rng(cfg.seed)
     lib.sample_trajectories(mdp, policy, theta, HORIZON, batches[0], rng)
     lib_rates = {n: [] for n in batches}
@@ -186,10 +192,10 @@ def row_sampling(cfg: Config) -> RowResult:
     gym_lengths, gym_success = [], []
     for _ in range(repeats):
         for n in batches:
-            seconds, traj = _timed(lib.sample_trajectories, mdp, policy, theta, HORIZON, n, rng)
-            lib_rates[n].append(n / seconds)
-            lib_lengths.append(traj.mask.sum(axis=1))
-            lib_success.append(traj.rewards.sum(axis=1))
+            seconds, trajs = _timed(_sample_batches, mdp, policy, theta, n, n_lib // n, rng)
+            lib_rates[n].append(n_lib / seconds)
+            lib_lengths.extend(t.mask.sum(axis=1) for t in trajs)
+            lib_success.extend(t.rewards.sum(axis=1) for t in trajs)
         seconds, (returns, lengths) = _timed(gym_loop, env, pi, n_gym, HORIZON, rng)
         gym_rates.append(n_gym / seconds)
         gym_lengths.append(lengths)
@@ -217,7 +223,8 @@ def row_sampling(cfg: Config) -> RowResult:
     res.checks.append(
         f"check passed: both samplers have the exact mean undiscounted return {exact_success:.4f} (the "
         f"probability of reaching the goal; its standard error from the exact Bernoulli variance) and the "
-        f"exact mean episode length {exact_length:.3f} within 5 standard errors: library {means['library', 'return']:.4f} and {means['library', 'length']:.3f}, "
+        f"exact mean episode length {exact_length:.3f} within 5 standard errors: "
+        f"library {means['library', 'return']:.4f} and {means['library', 'length']:.3f}, "
         f"Gymnasium {means['Gymnasium', 'return']:.4f} and {means['Gymnasium', 'length']:.3f}")
     res.details.update(exact_success=exact_success, exact_length=exact_length,
                        means={" ".join(k): float(v) for k, v in means.items()})
