@@ -131,7 +131,8 @@ document.querySelectorAll('mjx-container').forEach((el) => {
   if (el.closest('table')) return;
   const display = el.getAttribute('display') === 'true';
   if (!display && el.closest('mjx-container[display="true"]')) return;
-  const box = (display ? el.closest('div.math, .cell_output, .output') : null) || el.parentElement;
+  const box = display ? (el.closest('div.math, .cell_output, .output') || el.parentElement)
+                      : el.closest('p, li, dd, dt, td, th, figcaption, div');
   const width = display ? el.scrollWidth : el.getBoundingClientRect().width;
   const room = box.getBoundingClientRect().right - el.getBoundingClientRect().left;
   if (width > (display ? box.clientWidth : room) + 2) {
