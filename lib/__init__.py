@@ -20,6 +20,8 @@ from .grid import gridworld
 from .mdp import (
     FiniteMDP,
     Trajectories,
+    discounted_values,
+    discounted_visits,
     expected_return,
     policy_values,
     sample_trajectories,
@@ -32,7 +34,7 @@ from .training import reinforce, rollout
 __all__ = [
     "dp", "gradients", "grid", "mdp", "pendulum", "plotting", "policies", "training",
     "FiniteMDP", "Trajectories", "sample_trajectories", "trajectory_probability",
-    "expected_return", "policy_values", "state_distributions",
+    "expected_return", "policy_values", "state_distributions", "discounted_values", "discounted_visits",
     "DirectPolicy", "SoftmaxPolicy", "NeuralSoftmaxPolicy", "GaussianPolicy",
     "discounted_return", "reward_to_go", "reinforce_gradient", "exact_policy_gradient",
     "backward_recursion", "value_iteration", "lqr", "gridworld", "reinforce", "rollout",

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._checks import as_float_array, check_positive
-from .mdp import FiniteMDP, Trajectories, policy_values, state_distributions
+from .mdp import FiniteMDP, Trajectories, discounted_values, discounted_visits, policy_values, state_distributions
 
 __all__ = [
     "discounted_return",
@@ -184,7 +184,7 @@ def reinforce_gradient(
     return policy.weighted_grad_log_prob(theta, states, actions, weights[mask])
 
 
-def exact_policy_gradient(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarray:
+def exact_policy_gradient(mdp: FiniteMDP, policy, theta, horizon: int | None) -> np.ndarray:
     r"""The exact :math:`\nabla_\theta J_H(\pi_\theta)` on a finite MDP, without sampling.
 
     Taking the expectation of the reward-to-go estimator step by step gives
@@ -197,16 +197,23 @@ def exact_policy_gradient(mdp: FiniteMDP, policy, theta, horizon: int) -> np.nda
     with the state marginals :math:`d_t` of :func:`lib.mdp.state_distributions` and
     the action values :math:`Q_t` of :func:`lib.mdp.policy_values`. The cost is
     :math:`O(H S^2 A)` plus one weighted score evaluation over the :math:`S A` pairs.
+    With ``horizon=None`` it is the gradient of the infinite-horizon objective
+    (for :math:`\gamma < 1`), :math:`\nabla_\theta J = \sum_s d^\gamma(s) \sum_a Q^\pi(s, a)
+    \nabla_\theta \pi_\theta(a \mid s)`, from :func:`lib.mdp.discounted_visits` and
+    :func:`lib.mdp.discounted_values`.
 
     Returns
     -------
     numpy.ndarray, shape ``policy.shape``
     """
     pi = policy.probs(theta)
-    d = state_distributions(mdp, policy, theta, horizon)
-    _, Q = policy_values(mdp, policy, theta, horizon)
-    discount = mdp.gamma ** np.arange(horizon + 1)
-    M = np.einsum("t,ts,tsa->sa", discount, d, Q)
+    if horizon is None:
+        M = discounted_visits(mdp, policy, theta)[:, None] * discounted_values(mdp, policy, theta)[1]
+    else:
+        d = state_distributions(mdp, policy, theta, horizon)
+        _, Q = policy_values(mdp, policy, theta, horizon)
+        discount = mdp.gamma ** np.arange(horizon + 1)
+        M = np.einsum("t,ts,tsa->sa", discount, d, Q)
     if hasattr(policy, "weighted_grad_prob"):
         return policy.weighted_grad_prob(theta, M)
     s, a = np.nonzero(pi > 0)

@@ -44,6 +44,8 @@ __all__ = [
     "expected_return",
     "state_distributions",
     "policy_values",
+    "discounted_values",
+    "discounted_visits",
     "index_dtype",
 ]
 
@@ -509,15 +511,72 @@ def policy_values(mdp: FiniteMDP, policy, theta, horizon: int) -> tuple[np.ndarr
     return V, Q
 
 
-def expected_return(mdp: FiniteMDP, policy, theta, horizon: int) -> float:
+def _discounted(mdp: FiniteMDP) -> None:
+    if mdp.gamma >= 1.0:
+        raise ValueError(
+            f"the infinite-horizon objective needs a discount gamma < 1, but the MDP has gamma = {mdp.gamma}; "
+            "give a horizon"
+        )
+
+
+def discounted_values(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarray]:
+    r"""Infinite-horizon values of a fixed policy, for :math:`\gamma < 1`, by one linear solve.
+
+    .. math::
+
+        V^\pi = (I - \gamma P_\pi)^{-1} r_\pi, \qquad
+        Q^\pi(s, a) = r(s, a) + \gamma \sum_{s'} P(s' \mid s, a) V^\pi(s'),
+
+    with :math:`P_\pi(s, s') = \sum_a \pi_\theta(a \mid s) P(s' \mid s, a)` and
+    :math:`r_\pi(s) = \sum_a \pi_\theta(a \mid s) r(s, a)`, so that
+    :math:`V^\pi(s) = \mathbb E[\sum_{t \ge 0} \gamma^t r(s_t, a_t) \mid s_0 = s]`.
+
+    Returns
+    -------
+    V : numpy.ndarray, shape (S,)
+    Q : numpy.ndarray, shape (S, A)
+
+    Raises
+    ------
+    ValueError
+        If ``mdp.gamma`` is 1: the sum need not converge.
+    """
+    _discounted(mdp)
+    pi = _policy_table(mdp, policy, theta)
+    P_pi = np.einsum("sa,sax->sx", pi, mdp.P)
+    V = np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi, np.sum(pi * mdp.r, axis=1))
+    return V, mdp.r + mdp.gamma * mdp.P @ V
+
+
+def discounted_visits(mdp: FiniteMDP, policy, theta) -> np.ndarray:
+    r"""Discounted state visits :math:`d^\gamma(s) = \sum_{t \ge 0} \gamma^t \Pr(s_t = s)`, :math:`s_0 \sim \rho`.
+
+    :math:`d^\gamma = (I - \gamma P_\pi^\top)^{-1} \rho`, for :math:`\gamma < 1`; it sums to
+    :math:`1 / (1 - \gamma)`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (S,)
+    """
+    _discounted(mdp)
+    pi = _policy_table(mdp, policy, theta)
+    P_pi = np.einsum("sa,sax->sx", pi, mdp.P)
+    return np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi.T, mdp.rho)
+
+
+def expected_return(mdp: FiniteMDP, policy, theta, horizon: int | None) -> float:
     r"""The exact objective :math:`J_H(\pi_\theta) = \mathbb E[\sum_{t=0}^{H} \gamma^t r(s_t, a_t)] = \rho^\top V_0`.
 
     Computed by the backward recursion of :func:`policy_values` in
-    :math:`O(H S^2 A)` operations, without sampling.
+    :math:`O(H S^2 A)` operations, without sampling. With ``horizon=None`` it is the
+    infinite-horizon objective :math:`J(\pi_\theta) = \rho^\top V^\pi` of
+    :func:`discounted_values` (for :math:`\gamma < 1`).
 
     Returns
     -------
     float
     """
+    if horizon is None:
+        return float(mdp.rho @ discounted_values(mdp, policy, theta)[0])
     V, _ = policy_values(mdp, policy, theta, horizon)
     return float(mdp.rho @ V[0])

@@ -69,7 +69,7 @@ def kind(request):
 # --- exact gradient against finite differences ----------------------------------------
 
 
-@pytest.mark.parametrize("horizon", [0, 1, 4])
+@pytest.mark.parametrize("horizon", [0, 1, 4, None], ids=["H=0", "H=1", "H=4", "infinite"])
 @pytest.mark.parametrize("absorbing", MDPS.values(), ids=MDPS.keys())
 @pytest.mark.parametrize("kind", ["softmax", "neural"])
 def test_exact_gradient_equals_finite_differences_of_expected_return(kind, horizon, absorbing):
@@ -83,7 +83,7 @@ def test_exact_gradient_equals_finite_differences_of_expected_return(kind, horiz
     assert np.abs(grad).max() > 1e-3
 
 
-@pytest.mark.parametrize("horizon", [0, 1, 4])
+@pytest.mark.parametrize("horizon", [0, 1, 4, None], ids=["H=0", "H=1", "H=4", "infinite"])
 @pytest.mark.parametrize("absorbing", MDPS.values(), ids=MDPS.keys())
 def test_exact_gradient_of_direct_policy_along_tangent_directions(horizon, absorbing):
     rng = np.random.default_rng(1)

@@ -29,6 +29,8 @@ from lib import (
     NeuralSoftmaxPolicy,
     SoftmaxPolicy,
     Trajectories,
+    discounted_values,
+    discounted_visits,
     expected_return,
     gridworld,
     policy_values,
@@ -287,6 +289,36 @@ def test_expected_return_is_the_enumerated_mean_discounted_return(policy_theta, 
     p = fact1(mdp, policy.probs(theta), states, actions)
     returns = np.array([discounted(mdp.r[ss[:-1], aa], mdp.gamma) for ss, aa in zip(states, actions, strict=True)])
     assert expected_return(mdp, policy, theta, horizon) == pytest.approx(p @ returns, rel=1e-12, abs=1e-14)
+
+
+def test_discounted_values_and_visits_are_the_limits_of_the_finite_horizon_ones(policy_theta):
+    """gamma^61 < 1e-18 at gamma = 0.5: H = 60 reaches the infinite-horizon values to rounding."""
+    policy, theta = policy_theta
+    mdp = random_mdp(np.random.default_rng(8), gamma=0.5, absorbing=(1,))
+    V, Q = discounted_values(mdp, policy, theta)
+    V_H, Q_H = policy_values(mdp, policy, theta, 60)
+    np.testing.assert_allclose(V, V_H[0], atol=1e-14)
+    np.testing.assert_allclose(Q, Q_H[0], atol=1e-14)
+    visits = discounted_visits(mdp, policy, theta)
+    d = state_distributions(mdp, policy, theta, 60)
+    np.testing.assert_allclose(visits, 0.5 ** np.arange(61) @ d[:61], atol=1e-14)
+    assert visits.sum() == pytest.approx(1 / (1 - 0.5), rel=1e-13)
+    assert expected_return(mdp, policy, theta, None) == pytest.approx(mdp.rho @ V, rel=1e-15)
+
+
+def test_infinite_horizon_objective_of_a_one_state_chain_is_r_over_one_minus_gamma():
+    mdp = FiniteMDP(np.ones((1, 2, 1)), [[1.0, 3.0]], [1.0], 0.8)
+    theta = np.array([[0.25, 0.75]])
+    assert expected_return(mdp, DirectPolicy(1, 2), theta, None) == pytest.approx((0.25 + 2.25) / 0.2, rel=1e-14)
+
+
+def test_infinite_horizon_needs_gamma_below_one():
+    mdp = FiniteMDP(np.ones((1, 1, 1)), [[1.0]], [1.0], 1.0)
+    for compute in (discounted_values, discounted_visits):
+        with pytest.raises(ValueError, match="needs a discount gamma < 1"):
+            compute(mdp, DirectPolicy(1, 1), np.ones((1, 1)))
+    with pytest.raises(ValueError, match="give a horizon"):
+        expected_return(mdp, DirectPolicy(1, 1), np.ones((1, 1)), None)
 
 
 def test_expected_return_of_a_one_state_chain_is_a_geometric_sum():
