@@ -463,6 +463,15 @@ def trajectory_probability(
     return logp if log else np.exp(logp)
 
 
+def _policy_kernel(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarray]:
+    r"""The policy table ``pi`` (S, A) and the state kernel ``P_pi`` (S, S).
+
+    :math:`P_\pi(s, s') = \sum_a \pi_\theta(a \mid s) P(s' \mid s, a)`.
+    """
+    pi = _policy_table(mdp, policy, theta)
+    return pi, np.einsum("sa,sax->sx", pi, mdp.P)
+
+
 def state_distributions(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarray:
     r"""The marginals :math:`d_t(s) = \Pr(s_t = s)` for :math:`t = 0, \dots, H`.
 
@@ -473,8 +482,7 @@ def state_distributions(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarr
     numpy.ndarray, shape (H + 1, S)
     """
     horizon = _check_horizon(horizon)
-    pi = _policy_table(mdp, policy, theta)
-    P_pi = np.einsum("sa,sax->sx", pi, mdp.P)
+    _, P_pi = _policy_kernel(mdp, policy, theta)
     d = np.empty((horizon + 1, mdp.n_states))
     d[0] = mdp.rho
     for t in range(horizon):
@@ -542,8 +550,7 @@ def discounted_values(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.nda
         If ``mdp.gamma`` is 1: the sum need not converge.
     """
     _discounted(mdp)
-    pi = _policy_table(mdp, policy, theta)
-    P_pi = np.einsum("sa,sax->sx", pi, mdp.P)
+    pi, P_pi = _policy_kernel(mdp, policy, theta)
     V = np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi, np.sum(pi * mdp.r, axis=1))
     return V, mdp.r + mdp.gamma * mdp.P @ V
 
@@ -559,8 +566,7 @@ def discounted_visits(mdp: FiniteMDP, policy, theta) -> np.ndarray:
     numpy.ndarray, shape (S,)
     """
     _discounted(mdp)
-    pi = _policy_table(mdp, policy, theta)
-    P_pi = np.einsum("sa,sax->sx", pi, mdp.P)
+    _, P_pi = _policy_kernel(mdp, policy, theta)
     return np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi.T, mdp.rho)
 
 
