@@ -19,6 +19,10 @@ JB_FLAGS := -W -n --keep-going
 # axe-core (the accessibility engine of the browser test), from the npm registry, pinned.
 AXE_VERSION := 4.14.1
 AXE := $(BUILD)/vendor/axe-core-$(AXE_VERSION)/node_modules/axe-core/axe.min.js
+# MathJax 4 and its default font, from the npm registry, pinned; _ext/mathjax_local.py serves
+# them from the book (it reads this version from here).
+MATHJAX_VERSION := 4.1.3
+MATHJAX := $(BUILD)/vendor/mathjax-$(MATHJAX_VERSION)/node_modules/mathjax/tex-chtml.js
 
 help:
 	@echo "make book     build the HTML book into $(BUILD)/html"
@@ -46,13 +50,18 @@ system-packages:
 $(AXE): | system-packages
 	npm install --silent --no-save --no-audit --no-fund --prefix $(BUILD)/vendor/axe-core-$(AXE_VERSION) axe-core@$(AXE_VERSION)
 
+$(MATHJAX):
+	@bash .ci/install-system-packages npm
+	npm install --silent --no-save --no-audit --no-fund --prefix $(BUILD)/vendor/mathjax-$(MATHJAX_VERSION) \
+		mathjax@$(MATHJAX_VERSION) @mathjax/mathjax-newcm-font@$(MATHJAX_VERSION)
+
 $(LAB_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[lab]'
 	touch $@
 
 # Build into a staging folder and move it into place only when the whole build succeeded,
 # so a failed build never leaves a half-written book behind that looks whole.
-book: $(STAMP)
+book: $(STAMP) $(MATHJAX)
 	@start=$$(date +%s); \
 	rm -rf $(BUILD)/staging; \
 	$(BIN)/jupyter-book build . --path-output $(BUILD)/staging $(JB_FLAGS); \
@@ -61,7 +70,7 @@ book: $(STAMP)
 	rm -rf $(BUILD)/staging; \
 	echo "Built in $$(( $$(date +%s) - start )) s. Open $(CURDIR)/$(BUILD)/html/index.html"
 
-test: $(STAMP) system-packages $(AXE)
+test: $(STAMP) system-packages $(AXE) $(MATHJAX)
 	AXE_CORE_JS=$(AXE) $(BIN)/python -m pytest tests chapters --nbval --nbval-sanitize-with tests/nbval_sanitize.cfg \
 		--nbval-current-env -p no:cacheprovider
 

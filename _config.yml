@@ -52,11 +52,12 @@ sphinx:
   extra_extensions:
     - sphinx_proof
     - sphinx_exercise
-    - sphinx-mathjax-offline
   local_extensions:
     book_html: _ext
+    mathjax_local: _ext
   config:
-    # MathJax 3 served from the book itself (copied into _static by sphinx-mathjax-offline).
+    # MathJax 4 served from the book itself (installed by make, copied into _static by
+    # _ext/mathjax_local.py, which also turns on its line breaking of wide displays).
     mathjax_path: mathjax/tex-chtml.js
     nitpicky: true
     numfig: true

@@ -98,7 +98,9 @@ def fix_rendered_pages(app) -> None:
 
 def add_stylesheet(app, config) -> None:
     """Serve ``static/book_html.css`` with the book and load it on every page."""
-    config.html_static_path = [*config.html_static_path, str(Path(__file__).parent / "static")]
+    static = str(Path(__file__).parent / "static")
+    if static not in config.html_static_path:
+        config.html_static_path = [*config.html_static_path, static]
     app.add_css_file("book_html.css")
 
 

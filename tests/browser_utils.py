@@ -38,6 +38,19 @@ GENERATED_PAGES = frozenset({"genindex.html", "search.html"})
 _REDIRECT = re.compile(r'<meta\s+http-equiv="refresh"', re.IGNORECASE)
 
 
+def makefile_variable(name: str, book_root: Path = BOOK_ROOT) -> str:
+    """Return the value the book's Makefile gives ``name`` (``NAME := value``)."""
+    makefile = book_root / "Makefile"
+    match = re.search(rf"^{re.escape(name)}\s*:?=\s*(.*?)\s*$", makefile.read_text(encoding="utf8"), re.M)
+    if match is None:
+        raise ValueError(f"{makefile}: no {name} variable")
+    return match.group(1)
+
+
+#: The MathJax the book serves (pinned in the Makefile, installed from npm).
+MATHJAX_VERSION = makefile_variable("MATHJAX_VERSION")
+
+
 # ----------------------------------------------------------------------------- the book
 
 
@@ -278,10 +291,26 @@ const started = Date.now();
 """
 
 
+_WAIT_MATH_REFLOW = """
+const done = arguments[arguments.length - 1];
+const started = Date.now();
+(function poll() {
+  const state = window.bookMathReflow;
+  const settled = !state || !window.MathJax || (!state.pending && state.width === window.innerWidth);
+  if (settled || Date.now() - started > 10000) { done(settled); return; }
+  setTimeout(poll, 25);
+})();
+"""
+
+
 def resize(driver, window: tuple[int, int]) -> None:
-    """Set the window size and wait (at most 2 s) until the layout's transitions are over."""
+    """Set the window size; wait (at most 2 s) for the layout's transitions to end and (at most
+    10 s) for MathJax to re-break the displayed formulas for the new width
+    (``_ext/static/mathjax_reflow.js``)."""
     driver.set_window_size(*window)
     driver.execute_async_script(_WAIT_ANIMATIONS)
+    if not driver.execute_async_script(_WAIT_MATH_REFLOW):
+        raise RuntimeError(f"MathJax did not re-break the formulas within 10 s of resizing to {window}")
 
 
 def heading(driver) -> str:

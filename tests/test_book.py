@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from browser_utils import BOOK_ROOT, built_pages, toc_docnames, toc_source
+from browser_utils import BOOK_ROOT, MATHJAX_VERSION, built_pages, toc_docnames, toc_source
 
 # What a failed cell leaves in myst-nb's HTML: the traceback block and its lexer.
 _TRACEBACK = re.compile(r'class="output traceback|highlight-ipythontb|Traceback \(most recent')
@@ -82,7 +82,8 @@ def test_mathjax_is_the_local_copy(built_book):
     assert not re.match(r"(https?:)?//", mathjax_path), mathjax_path
     local = built_book.html / "_static" / mathjax_path
     assert local.is_file(), f"{local} missing: MathJax was not copied into the book"
-    assert re.search(rb'VERSION="3\.', local.read_bytes()), "expected MathJax 3"
+    version = MATHJAX_VERSION.encode()
+    assert b'"' + version + b'"' in local.read_bytes(), f"expected MathJax {MATHJAX_VERSION} (the Makefile's)"
     math_pages = [
         page
         for page in built_pages(built_book.html)

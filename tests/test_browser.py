@@ -5,8 +5,8 @@ One headless Chromium, with no network but 127.0.0.1, opens every page of the st
 formulas MathJax left as TeX, images that do not load or have no alt text, cell outputs that
 show a traceback, solution toggles that do not open and close, and the axe-core accessibility
 report. Each test below then judges one of these over all pages. A screenshot of each page's
-first screen goes to ``_build/screenshots/``; with ``BOOK_PHONE_SCREENSHOTS=1`` a second one
-at phone width goes to ``_build/screenshots/phone/``.
+first screen goes to ``_build/screenshots/``, and one at a phone's width (390 px) to
+``_build/screenshots/phone/``.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import pytest
 from browser_utils import (
     BOOK_ROOT,
     DESKTOP,
+    MATHJAX_VERSION,
     PHONE,
     built_pages,
     chromium,
@@ -39,7 +40,6 @@ from browser_utils import (
 )
 
 SCREENSHOTS = BOOK_ROOT / "_build" / "screenshots"
-PHONE_SCREENSHOTS = os.environ.get("BOOK_PHONE_SCREENSHOTS") == "1"
 
 
 def _axe_source() -> str:
@@ -99,6 +99,7 @@ return {
   unrendered: maths.filter((e) => !e.querySelector('mjx-container'))
     .map((e) => e.textContent.trim().slice(0, 80)),
   containers: main.querySelectorAll('mjx-container').length,
+  assistive: main.querySelectorAll('mjx-container > mjx-assistive-mml').length,
   rawTex, mathErrors, undefinedMacros, images, tracebacks, foreign,
   toggles: document.querySelectorAll('button.toggle-button').length,
   details: main.querySelectorAll('details').length,
@@ -125,6 +126,11 @@ axe.run(document, {resultTypes: ['violations'], reporter: 'no-passes'}).then(
 """
 
 
+# Formulas wider than their column. MathJax 4 breaks a display that does not fit into lines
+# (displayOverflow: "linebreak", _ext/mathjax_local.py) and breaks it again when the window is
+# resized, so a display that still overflows (it scrolls, or runs past the column) is one it
+# found no place to break. Text is cut by code points: MathJax 4's text is math-alphanumeric
+# characters outside the BMP, which a cut between surrogates would make unreadable.
 _TOO_WIDE = r"""
 const found = [];
 document.querySelectorAll('mjx-container').forEach((el) => {
@@ -136,7 +142,8 @@ document.querySelectorAll('mjx-container').forEach((el) => {
   const width = display ? el.scrollWidth : el.getBoundingClientRect().width;
   const room = box.getBoundingClientRect().right - el.getBoundingClientRect().left;
   if (width > (display ? box.clientWidth : room) + 2) {
-    found.push({display, width: Math.round(width), text: (el.textContent || '').slice(0, 80)});
+    const text = Array.from(el.textContent || '').slice(0, 80).join('');
+    found.push({display, width: Math.round(width), room: Math.round(display ? box.clientWidth : room), text});
   }
 });
 return found;
@@ -157,7 +164,7 @@ class PageReport:
     screenshot: Path | None = None
     heading: str = ""
     pdf: bytes = b""
-    too_wide: list[dict] = field(default_factory=list)
+    too_wide: dict[str, list[dict]] = field(default_factory=dict)
 
 
 @pytest.fixture(scope="session")
@@ -255,14 +262,14 @@ def reports(built_book, book_url, browser, summary) -> dict[str, PageReport]:
             report.pdf = print_page(browser)
         seconds["print"] += time.perf_counter() - started
         started = time.perf_counter()
+        report.too_wide["desktop"] = browser.execute_script(_TOO_WIDE)
         browser.execute_script("window.scrollTo(0, 0)")
         report.screenshot = SCREENSHOTS / _screenshot_name(page)
         browser.save_screenshot(str(report.screenshot))
         resize(browser, PHONE)
-        report.too_wide = browser.execute_script(_TOO_WIDE)
-        if PHONE_SCREENSHOTS:
-            browser.execute_script("window.scrollTo(0, 0)")
-            browser.save_screenshot(str(SCREENSHOTS / "phone" / _screenshot_name(page)))
+        report.too_wide["phone"] = browser.execute_script(_TOO_WIDE)
+        browser.execute_script("window.scrollTo(0, 0)")
+        browser.save_screenshot(str(SCREENSHOTS / "phone" / _screenshot_name(page)))
         resize(browser, DESKTOP)
         seconds["screenshots and phone width"] += time.perf_counter() - started
         started = time.perf_counter()
@@ -308,8 +315,11 @@ def test_mathjax_rendered_every_formula(reports):
             problems.append(f"{p['maths']} formulas but MathJax state {r.mathjax!r}")
         if p["maths"] and p["containers"] < p["maths"]:
             problems.append(f"{p['maths']} formulas, {p['containers']} rendered")
-        if r.mathjax not in (None, "timeout") and not r.mathjax.startswith("3."):
-            problems.append(f"expected MathJax 3, got {r.mathjax}")
+        if p["assistive"] < p["containers"]:
+            problems.append(f"{p['containers']} formulas, {p['assistive']} with MathML for screen readers"
+                            " (the error and macro checks above read it)")
+        if r.mathjax not in (None, "timeout") and r.mathjax != MATHJAX_VERSION:
+            problems.append(f"expected MathJax {MATHJAX_VERSION} (the Makefile's), got {r.mathjax}")
         return problems
 
     failures = _failures(reports, check)
@@ -386,19 +396,22 @@ def test_accessibility_axe_finds_no_violation_of_any_impact(reports, summary):
     assert not found, "axe violations:\n" + "\n".join(found)
 
 
-def test_every_formula_fits_a_phone_screen(reports):
-    """At 390 px no display formula scrolls sideways and no inline formula runs past its line."""
+@pytest.mark.parametrize("width", ["desktop", "phone"])
+def test_every_formula_fits_its_column(reports, width):
+    """At 1280 px and at 390 px no display formula scrolls sideways or runs past its column,
+    and no inline formula runs past its line."""
     failures = _failures(reports, lambda r: [
-        f"{'display' if f['display'] else 'inline'} formula {f['width']} px wide: {f['text']!r}" for f in r.too_wide
+        f"{'display' if f['display'] else 'inline'} formula {f['width']} px wide in {f['room']} px: {f['text']!r}"
+        for f in r.too_wide[width]
     ])
-    assert not failures, "formulas too wide for a phone:\n" + "\n".join(failures)
+    assert not failures, f"formulas too wide at {width} width:\n" + "\n".join(failures)
 
 
 def test_screenshots_saved(reports):
     for r in reports.values():
         assert r.screenshot is not None and r.screenshot.stat().st_size > 5000, r.page
-        if PHONE_SCREENSHOTS:
-            assert (SCREENSHOTS / "phone" / r.screenshot.name).is_file()
+        phone = SCREENSHOTS / "phone" / r.screenshot.name
+        assert phone.is_file() and phone.stat().st_size > 5000, phone
 
 
 def _sources_mentioning(word: str, docnames: list[str]) -> list[str]:
