@@ -11,7 +11,7 @@ from lib.grading.student import student_notebook
 
 ROOT = Path(__file__).resolve().parents[1]
 EXERCISES = ROOT / "chapters" / "exercises"
-TESTS = ROOT / "tests" / "grading"
+TESTS = ROOT / "lib" / "grading" / "questions"
 PG = "03_policy_gradient_exercises"
 PG_POINTS = {"q7": 2.0, "q8": 3.0, "q9": 2.0, "q10": 3.0}
 

@@ -148,7 +148,7 @@ def test_cases_need_valid_tolerances(kwargs):
 def test_questions_and_exercises_are_validated():
     with pytest.raises(ValueError, match="kind"):
         Question("q1", "f", "t", _question().cases, kind="other")
-    with pytest.raises(ValueError, match="at least one case"):
+    with pytest.raises(ValueError, match="at least one hidden case"):
         Question("q1", "f", "t", ())
     with pytest.raises(ValueError, match="repeat"):
         Exercise("e", (_question(), _question()))

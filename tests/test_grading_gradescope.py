@@ -51,8 +51,8 @@ def test_bundle_contents(bundle):
         run = zf.read("run_autograder").decode()
         setup = zf.read("setup.sh").decode()
     assert {"setup.sh", "run_autograder", "pyproject.toml", "constraints.txt",
-            f"tests/grading/{PG}.py", "lib/grading/runner.py", "lib/pendulum.py"} <= names
-    assert not any(n.startswith("tests/grading/01_") for n in names)  # only this exercise's tests
+            f"lib/grading/questions/{PG}.py", "lib/grading/runner.py", "lib/pendulum.py"} <= names
+    assert not any(n.startswith("lib/grading/questions/01_") for n in names)  # only this exercise's tests
     assert "AUTOGRADER_ROOT:-/autograder" in run and f"--exercise {PG}" in run
     assert "-c constraints.txt" in setup and "[grader]" in setup
 

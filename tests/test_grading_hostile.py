@@ -260,7 +260,7 @@ def test_partial_credit_is_per_case(batch):
     scores = {q.id: q.score for q in r.questions}
     assert scores == {"q7": 2, "q8": 2, "q9": 1, "q10": 3}
     q8 = next(q for q in r.questions if q.id == "q8")
-    assert [c.passed for c in q8.cases] == [True, True, False]
+    assert [c.passed for c in q8.cases if not c.public] == [True, True, False]
 
 
 def test_gradescope_json_of_each_submission(batch):

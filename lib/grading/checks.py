@@ -87,7 +87,7 @@ def check(qid: str, obj=None) -> None:
               f"got {summarize(obj, 80)}. Pass the function itself, without calling it.")
         return None
     passed, lines = 0, []
-    for case in question.cases:
+    for case in question.public:
         try:
             ok, out = _run_case(question, case, obj)
         except KeyboardInterrupt:
@@ -97,7 +97,7 @@ def check(qid: str, obj=None) -> None:
             ok, out = False, [f"  ✗ {case.name}: could not be checked ({type(exc).__name__})"]
         passed += ok
         lines += out
-    n = len(question.cases)
+    n = len(question.public)
     verdict = "passed" if passed == n else "FAILED"
     print(f"{qid} · {question.title}")
     print(f"{passed} of {n} public checks passed — {verdict}")

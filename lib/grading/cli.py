@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_TESTS = ROOT / "tests" / "grading"
+DEFAULT_TESTS = ROOT / "lib" / "grading" / "questions"
 DEFAULT_NOTEBOOKS = ROOT / "chapters" / "exercises"
 
 
@@ -38,7 +38,7 @@ def _exercise_notebooks(folder: Path) -> list[Path]:
 
 def _grading_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tests", action="append", type=Path,
-                   help=f"folder of hidden tests (repeatable; default {DEFAULT_TESTS})")
+                   help="folder of question definitions (repeatable; default lib/grading/questions)")
     p.add_argument("--exercise", help="grade every submission as this exercise "
                    "(default: the exercise named in each notebook's metadata)")
     p.add_argument("--cell-timeout", type=float, default=30.0, help="seconds per cell (30)")
@@ -129,7 +129,25 @@ def cmd_validate(args) -> int:
     return code
 
 
+def _defined_names(source: str) -> set[str]:
+    import ast
+
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return set()
+    names = set()
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            names.add(node.name)
+        elif isinstance(node, ast.Assign | ast.AnnAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names |= {t.id for t in targets if isinstance(t, ast.Name)}
+    return names
+
+
 def _check_metadata(notebooks, exercises) -> list[str]:
+    """The notebook states each question as its definition does: id, points, target, check."""
     import nbformat
 
     problems = []
@@ -137,15 +155,31 @@ def _check_metadata(notebooks, exercises) -> list[str]:
         nb = nbformat.read(path, as_version=4)
         name = nb.metadata.get("grading", {}).get("exercise")
         if name not in exercises:
-            problems.append(f"{path.name}: metadata names exercise {name!r}, which has no hidden tests")
+            problems.append(f"{path.name}: metadata names exercise {name!r}, which has no definition")
             continue
-        stated = {c.metadata["grading"]["id"]: c.metadata["grading"].get("points")
-                  for c in nb.cells
-                  if c.cell_type == "markdown" and "id" in c.metadata.get("grading", {})}
+        stated, solutions, checks = {}, {}, {}
+        for c in nb.cells:
+            grading = c.metadata.get("grading", {})
+            if "id" not in grading:
+                continue
+            if c.cell_type == "markdown":
+                stated[grading["id"]] = grading.get("points")
+            elif grading.get("solution"):
+                solutions[grading["id"]] = _defined_names(c.source)
+            elif grading.get("check"):
+                checks[grading["id"]] = c.source.strip()
+        defined = {q.id for q in exercises[name].questions}
+        for qid in sorted(set(stated) - defined):
+            problems.append(f"{path.name}: the notebook states a question {qid} that {name} does not define")
         for q in exercises[name].questions:
             if stated.get(q.id) != q.points:
                 problems.append(f"{path.name}: {q.id} states {stated.get(q.id)} points, "
-                                f"the hidden tests give {q.points:g}")
+                                f"its definition gives {q.points:g}")
+            if q.target not in solutions.get(q.id, set()):
+                problems.append(f"{path.name}: the solution cell of {q.id} does not define {q.target}")
+            if checks.get(q.id) != f'check("{q.id}", {q.target})':
+                problems.append(f"{path.name}: the check cell of {q.id} must read "
+                                f'check("{q.id}", {q.target}), not {checks.get(q.id)!r}')
     return problems
 
 

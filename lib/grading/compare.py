@@ -32,6 +32,7 @@ class CaseResult:
     passed: bool
     message: str
     actual: object = None
+    public: bool = False
 
 
 @dataclass
@@ -135,21 +136,30 @@ def compare_value(
     return False, f"{what} differs from the reference by up to {worst:.3g} (atol={atol:g}, rtol={rtol:g})"
 
 
-def score_case(case: Case, outcome: dict) -> CaseResult:
-    """Score one case from the kernel's raw outcome ``{"ok": data}`` or ``{"error": text}``."""
+def score_case(case: Case, outcome: dict, points: float | None = None,
+               public: bool = False) -> CaseResult:
+    """Score one case from the kernel's raw outcome ``{"ok": data}`` or ``{"error": text}``.
+
+    ``points`` is the credit for passing (``case.points`` by default; 0 for a public case).
+    """
+    points = float(case.points if points is None else points)
+
+    def failed(message: str) -> CaseResult:
+        return CaseResult(case.name, 0.0, points, False, message, public=public)
+
     if not isinstance(outcome, dict) or len(outcome) != 1:
-        return CaseResult(case.name, 0.0, case.points, False, "malformed answer")
+        return failed("malformed answer")
     if "error" in outcome:
         text = outcome["error"] if isinstance(outcome["error"], str) else "error"
-        return CaseResult(case.name, 0.0, case.points, False, f"raised {text[:300]}")
+        return failed(f"raised {text[:300]}")
     if "ok" not in outcome:
-        return CaseResult(case.name, 0.0, case.points, False, "malformed answer")
+        return failed("malformed answer")
     try:
         actual = decode(outcome["ok"])
     except (ValueError, TypeError, RecursionError) as exc:
-        return CaseResult(case.name, 0.0, case.points, False, f"unreadable answer: {exc}")
+        return failed(f"unreadable answer: {exc}")
     ok, msg = compare_value(actual, case.reference(), case.atol, case.rtol, case.unordered_rows)
-    return CaseResult(case.name, case.points if ok else 0.0, case.points, ok, msg, actual)
+    return CaseResult(case.name, points if ok else 0.0, points, ok, msg, actual, public)
 
 
 def score_question(question: Question, payload: object, failure: str | None = None) -> QuestionResult:
@@ -170,8 +180,13 @@ def score_question(question: Question, payload: object, failure: str | None = No
         if result.failure is None:
             result.failure = "no answers were received from the notebook"
         result.cases = [
-            CaseResult(c.name, 0.0, c.points, False, result.failure) for c in question.cases
+            CaseResult(c.name, 0.0, question.case_points(i), False, result.failure,
+                       public=question.is_public(i))
+            for i, c in enumerate(question.cases)
         ]
         return result
-    result.cases = [score_case(c, o) for c, o in zip(question.cases, payload["results"], strict=True)]
+    result.cases = [
+        score_case(c, o, question.case_points(i), question.is_public(i))
+        for i, (c, o) in enumerate(zip(question.cases, payload["results"], strict=True))
+    ]
     return result

@@ -56,7 +56,7 @@ PYTHON="${{AUTOGRADER_PYTHON:-$ROOT/venv/bin/python}}"
 cd "$ROOT/source"
 export PYTHONPATH="$ROOT/source${{PYTHONPATH:+:$PYTHONPATH}}"
 exec "$PYTHON" -m lib.grading autograde --root "$ROOT" --exercise {exercise} \\
-    --tests "$ROOT/source/tests/grading" --cell-timeout {cell_timeout:g} --timeout {timeout:g}
+    --tests "$ROOT/source/lib/grading/questions" --cell-timeout {cell_timeout:g} --timeout {timeout:g}
 """
 
 
@@ -70,7 +70,7 @@ def build_bundle(exercise: str, out_dir, *, tests=None, cell_timeout: float = 30
         The exercise (the stem of its notebook and of its hidden-test file).
     out_dir : str or Path
     tests : list of Path, optional
-        Folders searched for ``<exercise>.py``; ``tests/grading`` by default.
+        Folders searched for ``<exercise>.py``; ``lib/grading/questions`` by default.
     cell_timeout, timeout : float
         Seconds per cell and per submission, written into ``run_autograder``.
 
@@ -79,7 +79,7 @@ def build_bundle(exercise: str, out_dir, *, tests=None, cell_timeout: float = 30
     Path
         The zip file.
     """
-    folders = [Path(t) for t in (tests or [ROOT / "tests" / "grading"])]
+    folders = [Path(t) for t in (tests or [ROOT / "lib" / "grading" / "questions"])]
     hidden = next((f / f"{exercise}.py" for f in folders if (f / f"{exercise}.py").is_file()), None)
     if hidden is None:
         raise ValueError(f"exercise must name a hidden-test file <exercise>.py in {folders}, "
@@ -98,9 +98,12 @@ def build_bundle(exercise: str, out_dir, *, tests=None, cell_timeout: float = 30
         add(zf, "setup.sh", SETUP_SH, executable=True)
         add(zf, "run_autograder", RUN_AUTOGRADER.format(
             exercise=exercise, cell_timeout=cell_timeout, timeout=timeout), executable=True)
+        questions = ROOT / "lib" / "grading" / "questions"
         for path in sorted((ROOT / "lib").rglob("*.py")):
+            if path.parent == questions and path.name != "__init__.py":
+                continue
             add(zf, str(path.relative_to(ROOT)), path.read_text(encoding="utf-8"))
-        add(zf, f"tests/grading/{exercise}.py", hidden.read_text(encoding="utf-8"))
+        add(zf, f"lib/grading/questions/{exercise}.py", hidden.read_text(encoding="utf-8"))
         for name in ("pyproject.toml", "constraints.txt"):
             add(zf, name, (ROOT / name).read_text(encoding="utf-8"))
         readme = ROOT / "README.md"

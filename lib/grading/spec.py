@@ -1,11 +1,17 @@
-"""Test specifications: exercises, questions and test cases with explicit tolerances.
+"""Question definitions: exercises, questions and test cases with explicit tolerances.
 
-A hidden-test file (one per exercise notebook, by default in ``tests/grading/``) is
-a Python module that defines ``EXERCISE = Exercise(...)``. The grader imports it in
-its own process; student code never sees it. The public checks that students run
-while working use the same classes (:mod:`lib.grading.public`).
+Each question is written once, in one definition file per exercise notebook (by
+default in :data:`QUESTIONS`, the folder ``lib/grading/questions/``): a Python module
+that defines ``EXERCISE = Exercise(...)``. A :class:`Question` holds its id, the name
+the student defines, its title, its *public* cases (those the student's
+``check(qid, ...)`` runs while working, worth no points) and its *hidden* cases
+(graded, worth the points). The grader imports the file in its own process; a
+grading kernel can neither import nor read it. The notebook's metadata states each
+question's id and points; ``python -m lib.grading validate`` checks them against the
+definition.
 
-A question is worth the sum of its cases' points, so partial credit is per case.
+A question is worth the sum of its hidden cases' points, so partial credit is per
+case.
 """
 
 from __future__ import annotations
@@ -18,7 +24,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Case", "Question", "Exercise", "load_exercises", "load_exercise_file"]
+__all__ = ["Case", "Question", "Exercise", "QUESTIONS", "load_exercises", "load_exercise_file"]
+
+QUESTIONS = Path(__file__).resolve().parent / "questions"
+"""The folder of the book's question definitions, one file per exercise notebook."""
 
 _ID = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -77,7 +86,7 @@ class Case:
 
 @dataclass(frozen=True)
 class Question:
-    """A graded question: the name the student defines, and its cases.
+    """A graded question: the name the student defines, its public and hidden cases.
 
     Parameters
     ----------
@@ -87,16 +96,21 @@ class Question:
         The name the student's notebook must define.
     title : str
         One line shown in the feedback and in Gradescope.
-    cases : tuple of Case
+    hidden : tuple of Case
+        The graded cases; the question is worth the sum of their points.
+    public : tuple of Case
+        The cases ``check`` runs in the student's kernel. The grader runs them too
+        and shows them, but they carry no points (their ``points`` are ignored).
     kind : {"function", "value"}
         ``"function"``: call ``target(*args, **kwargs)`` for each case;
-        ``"value"``: compare the variable ``target`` itself (one case).
+        ``"value"``: compare the variable ``target`` itself.
     """
 
     id: str
     target: str
     title: str
-    cases: tuple[Case, ...]
+    hidden: tuple[Case, ...]
+    public: tuple[Case, ...] = ()
     kind: str = "function"
 
     def __post_init__(self):
@@ -106,26 +120,61 @@ class Question:
             raise ValueError(f"target must be a Python name, got {self.target!r}")
         if self.kind not in ("function", "value"):
             raise ValueError(f"kind must be 'function' or 'value', got {self.kind!r}")
-        if not self.cases:
-            raise ValueError(f"question {self.id} needs at least one case")
+        if not self.hidden:
+            raise ValueError(f"question {self.id} needs at least one hidden case")
+        for group in (self.hidden, self.public):
+            if not isinstance(group, tuple) or not all(isinstance(c, Case) for c in group):
+                raise TypeError(f"the cases of question {self.id} must be tuples of Case")
+
+    @property
+    def cases(self) -> tuple[Case, ...]:
+        """Every case the grader runs: the public ones first, then the hidden ones."""
+        return self.public + self.hidden
+
+    def is_public(self, index: int) -> bool:
+        """Whether ``self.cases[index]`` is a public case."""
+        return index < len(self.public)
+
+    def case_points(self, index: int) -> float:
+        """Credit for passing ``self.cases[index]``: 0 for a public case."""
+        return 0.0 if self.is_public(index) else float(self.cases[index].points)
 
     @property
     def points(self) -> float:
-        """Total credit: the sum of the cases' points."""
-        return float(sum(c.points for c in self.cases))
+        """Total credit: the sum of the hidden cases' points."""
+        return float(sum(c.points for c in self.hidden))
 
 
 @dataclass(frozen=True)
 class Exercise:
-    """The questions of one exercise notebook, named like the notebook's stem."""
+    """The questions of one exercise notebook, named like the notebook's stem.
+
+    Parameters
+    ----------
+    name : str
+        The notebook's stem (``metadata.grading.exercise``).
+    questions : tuple of Question
+    allowed : tuple of str
+        Modules of :mod:`lib` that a grading kernel may import for this exercise
+        (say a model object the questions hand the student), e.g. ``("lib.grid",)``.
+        Besides these, a grading kernel sees only ``lib.grading.check``, which does
+        nothing there. Each module is copied alone: list its own ``lib`` imports too.
+    """
 
     name: str
     questions: tuple[Question, ...]
+    allowed: tuple[str, ...] = ()
 
     def __post_init__(self):
         ids = [q.id for q in self.questions]
         if len(set(ids)) != len(ids):
             raise ValueError(f"exercise {self.name}: question ids repeat: {ids}")
+        for module in self.allowed:
+            parts = module.split(".") if isinstance(module, str) else []
+            if len(parts) < 2 or parts[0] != "lib" or parts[1] == "grading" or not all(
+                    p.isidentifier() for p in parts):
+                raise ValueError(f"exercise {self.name}: allowed must name modules of lib outside "
+                                 f"lib.grading, such as 'lib.grid'; got {module!r}")
 
     @property
     def points(self) -> float:
@@ -141,7 +190,7 @@ class Exercise:
 
 
 def load_exercise_file(path: str | Path) -> Exercise:
-    """Import one hidden-test module and return its ``EXERCISE``."""
+    """Import one question-definition module and return its ``EXERCISE``."""
     path = Path(path)
     spec = importlib.util.spec_from_file_location(f"_socrl_hidden_{path.stem}", path)
     if spec is None or spec.loader is None:
@@ -154,31 +203,40 @@ def load_exercise_file(path: str | Path) -> Exercise:
     return exercise
 
 
-def load_exercises(folders) -> dict[str, Exercise]:
-    """Load every hidden-test module (``*.py`` not starting with ``_``) in ``folders``.
+def load_exercises(folders=None) -> dict[str, Exercise]:
+    """Load every question-definition module (``*.py`` not starting with ``_``) in ``folders``.
 
     Parameters
     ----------
-    folders : str, Path or iterable of those
-        Later folders may not redefine an exercise of an earlier one.
+    folders : str, Path or iterable of those, optional
+        Later folders may not redefine an exercise of an earlier one. By default
+        :data:`QUESTIONS`, the book's own definitions.
 
     Returns
     -------
     dict
         Exercise name -> :class:`Exercise`.
     """
-    if isinstance(folders, str | Path):
+    if folders is None:
+        folders = [QUESTIONS]
+    elif isinstance(folders, str | Path):
         folders = [folders]
     found: dict[str, Exercise] = {}
+    owner: dict[str, str] = {}
     for folder in map(Path, folders):
         if not folder.is_dir():
-            raise ValueError(f"hidden-tests folder {folder} does not exist")
+            raise ValueError(f"question-definition folder {folder} does not exist")
         for path in sorted(folder.glob("*.py")):
             if path.name.startswith("_"):
                 continue
             exercise = load_exercise_file(path)
             if exercise.name in found:
                 raise ValueError(f"exercise {exercise.name} is defined twice (again in {path})")
+            for q in exercise.questions:
+                if q.id in owner:
+                    raise ValueError(f"question id {q.id} is used by {owner[q.id]} and again by "
+                                     f"{exercise.name} ({path}); ids must be unique")
+                owner[q.id] = exercise.name
             found[exercise.name] = exercise
     return found
 
