@@ -11,9 +11,14 @@ algorithms live only in this package. Modules:
 ``training``   the REINFORCE loop and rollouts of Gymnasium-style simulators
 ``dp``         backward recursion, value iteration, LQR
 ``plotting``   the book's figure style
+``policy_evaluation``  exact and sampled costs of fixed, time-varying policy tables
+``lq``         the exact expected cost of a linear feedback on a noisy linear system
+``pendulum_grid``  the noisy pendulum discretized on a grid, for dynamic programming
+``evidence``   the chapters' checks: check/show, finite differences, chi-square and binomial tests
 """
 
 from . import dp, gradients, grid, mdp, pendulum, plotting, policies, training
+from . import evidence, lq, pendulum_grid, policy_evaluation
 from .dp import backward_recursion, lqr, value_iteration
 from .gradients import discounted_return, exact_policy_gradient, reinforce_gradient, reward_to_go
 from .grid import gridworld
@@ -33,6 +38,7 @@ from .training import reinforce, rollout
 
 __all__ = [
     "dp", "gradients", "grid", "mdp", "pendulum", "plotting", "policies", "training",
+    "evidence", "lq", "pendulum_grid", "policy_evaluation",
     "FiniteMDP", "Trajectories", "sample_trajectories", "trajectory_probability",
     "expected_return", "policy_values", "state_distributions", "discounted_values", "discounted_visits",
     "DirectPolicy", "SoftmaxPolicy", "NeuralSoftmaxPolicy", "GaussianPolicy",
