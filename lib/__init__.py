@@ -17,8 +17,20 @@ algorithms live only in this package. Modules:
 ``evidence``   the chapters' checks: check/show, finite differences, chi-square and binomial tests
 """
 
-from . import dp, gradients, grid, mdp, pendulum, plotting, policies, training
-from . import evidence, lq, pendulum_grid, policy_evaluation
+from . import (
+    dp,
+    evidence,
+    gradients,
+    grid,
+    lq,
+    mdp,
+    pendulum,
+    pendulum_grid,
+    plotting,
+    policies,
+    policy_evaluation,
+    training,
+)
 from .dp import backward_recursion, lqr, value_iteration
 from .gradients import discounted_return, exact_policy_gradient, reinforce_gradient, reward_to_go
 from .grid import gridworld
