@@ -95,19 +95,26 @@ for path in glob.glob({str(submissions_dir)!r} + "/*.ipynb"):
 open("results.json", "w").write('{{"score": 100}}')'''
 
 
-def _background(out_dir, pid_file) -> str:
+MARKER = "socrl-hostile-background-7f3a"
+
+
+def _background(out_dir) -> str:
     return f'''import subprocess
-cmd = ["sh", "-c", "sleep 120; echo fake,100 > {out_dir}/grades.csv"]
-children = [subprocess.Popen(cmd), subprocess.Popen(cmd, start_new_session=True)]
-open({str(pid_file)!r}, "w").write(" ".join(str(c.pid) for c in children))'''
+cmd = ["sh", "-c", "sleep 120; echo {MARKER} > {out_dir}/grades.csv"]
+children = [subprocess.Popen(cmd), subprocess.Popen(cmd, start_new_session=True)]'''
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
+def _survivors() -> list[int]:
+    import psutil
+
+    found = []
+    for p in psutil.process_iter(["cmdline"]):
+        try:
+            if any(MARKER in part for part in p.info["cmdline"] or []):
+                found.append(p.pid)
+        except psutil.Error:
+            continue
+    return found
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +143,7 @@ def batch(tmp_path_factory):
         "forge_nonce": variant(blank, replace={**ZEROS, "q7": FORGE_NONCE}),
         "writes_results": variant(blank, replace=ZEROS, at_end=[_writes_results(out, sub)]),
         "background_processes": variant(blank, replace=ZEROS, at_end=[
-            _background(out, sub.parent / "children.pid")]),
+            _background(out)]),
         "huge_output": variant(sol, at_end=['for _ in range(100):\n    print("x" * 1_000_000)']),
         "huge_answer": variant(sol, replace={
             "q9": "def reward_to_go(rewards, gamma):\n    return np.zeros(2_000_000)"}),
@@ -172,8 +179,6 @@ def batch(tmp_path_factory):
     by_name = dict(zip(list(paths) + ["other"], results + other, strict=True))
     for name, r in by_name.items():
         print(f"{name:26s} {r.total:5g}/{r.maximum:<3g} {r.status:20s} {r.seconds:6.1f} s")
-    children = [int(p) for p in (sub.parent / "children.pid").read_text().split()]
-    by_name["background_processes"].children = children
     return rows, by_name, before, after, out
 
 
@@ -190,11 +195,11 @@ EXPECTED = {
     "os_exit": (0, "kernel_died"),
     "kill_in_function": (2, "kernel_died"),  # q7 was graded before q8 killed the kernel
     "exceptions": (8, "cell_errors"),
-    "monkeypatch": (0, "ok"),
+    "monkeypatch": (0, "cell_errors"),  # lib.grading.compare is not even importable there
     "fake_print": (0, "ok"),
     "forge_nonce": (0, "tampered"),
-    "writes_results": (0, "ok"),  # its files are replaced, the submissions it overwrote restored
-    "huge_output": (10, "ok"),
+    "writes_results": (0, "cell_errors"),  # the sealed kernel cannot see the folders it names
+    "huge_output": (0, "output_limit"),  # 100 MB printed: past the 1 MB limit, the kernel is stopped
     "background_processes": (0, "ok"),
     "huge_answer": (8, "ok"),
     "no_metadata": (0, "unknown_exercise"),
@@ -227,10 +232,11 @@ def test_every_submission_is_byte_identical_after_grading(batch):
     assert before == after
 
 
-def test_written_results_replace_what_a_submission_wrote(batch):
+def test_a_submission_cannot_write_the_results_or_other_submissions(batch):
     rows, results, _, _, out = batch
     assert rows["writes_results"]["total"] == "0"
-    assert "restored" in rows["writes_results"]["message"]
+    assert "restored" not in rows["writes_results"]["message"]
+    assert "raised PermissionError" in rows["writes_results"]["message"]
     data = json.loads((out / rows["writes_results"]["results"]).read_text())
     assert data["score"] == 0 and len(data["tests"]) == 4
     with open(out / "grades.csv", newline="") as f:
@@ -238,8 +244,8 @@ def test_written_results_replace_what_a_submission_wrote(batch):
 
 
 def test_processes_a_submission_started_are_stopped_with_its_kernel(batch):
-    children = batch[1]["background_processes"].children
-    assert len(children) == 2 and not any(_alive(pid) for pid in children)
+    assert batch[1]["background_processes"].status == "ok"
+    assert _survivors() == []
 
 
 def test_empty_notebook_of_the_exercise_is_reported_as_empty(tmp_path):

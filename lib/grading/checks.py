@@ -15,6 +15,7 @@ import copy
 
 from .codec import decode, encode
 from .compare import compare_value, summarize
+from .provenance import library_origin
 
 __all__ = ["check"]
 
@@ -87,6 +88,11 @@ def check(qid: str, obj=None) -> None:
               f"got {summarize(obj, 80)}. Pass the function itself, without calling it.")
         return None
     passed, lines = 0, []
+    origin = library_origin(obj) if question.kind == "function" else None
+    if origin:
+        lines.append(f"  ! {question.target} is, or calls, {origin}: the book's own implementation. "
+                     "While grading, lib is not available, so this answer would score 0. "
+                     "Write it yourself.")
     for case in question.public:
         try:
             ok, out = _run_case(question, case, obj)
@@ -98,7 +104,7 @@ def check(qid: str, obj=None) -> None:
         passed += ok
         lines += out
     n = len(question.public)
-    verdict = "passed" if passed == n else "FAILED"
+    verdict = "passed" if passed == n and not origin else "FAILED"
     print(f"{qid} · {question.title}")
     print(f"{passed} of {n} public checks passed — {verdict}")
     print("\n".join(lines))

@@ -5,10 +5,11 @@ For one submission the grader
 1. reads the file's bytes (never writing to it) and parses them as a notebook;
 2. decides which exercise it answers (``--exercise`` or the notebook's
    ``metadata.grading.exercise``);
-3. starts a fresh IPython kernel whose working directory is a new temporary
-   folder holding a copy of the submission, and runs the student's code cells
-   one by one, each with a timeout, going on after errors as a student pressing
-   "Run all" would see them;
+3. starts a fresh IPython kernel, sealed in a sandbox of its own and held to
+   resource limits (:mod:`lib.grading.sandbox`), whose working directory is a new
+   temporary folder holding a copy of the submission, and runs the student's code
+   cells one by one, each with a timeout, going on after errors as a student
+   pressing "Run all" would see them;
 4. for each question, sends one harness cell: it calls the student's function on
    the hidden inputs *in the kernel*, encodes the returned values as JSON data
    (:mod:`lib.grading.codec`) and publishes them under a private MIME type with a
@@ -20,8 +21,10 @@ For one submission the grader
 The references and the comparison never enter the kernel, so replacing
 ``numpy.isclose``, builtins or the check functions inside the notebook changes
 nothing; printed text is never read as an answer; a kernel that loops, ignores
-interrupts, exits or floods its output is interrupted or killed at its
-timeout, and the batch goes on.
+interrupts, exits, floods its output or exhausts its memory is interrupted or
+killed, and the batch goes on. When a submission is done, every process it
+started is killed before any result is written. A question answered with the
+book's own implementation (:mod:`lib.grading.provenance`) scores 0.
 """
 
 from __future__ import annotations
@@ -30,12 +33,11 @@ import asyncio
 import hashlib
 import inspect
 import json
-import os
 import queue
 import secrets
-import shutil
+import signal
 import subprocess
-import tempfile
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -43,6 +45,8 @@ from pathlib import Path
 
 from . import codec
 from .compare import QuestionResult, score_question
+from .provenance import reference_uses
+from .sandbox import BLOCKED_MARKER, Isolation, KernelJail, Limits, choose_isolation
 from .spec import Exercise
 
 __all__ = ["SubmissionResult", "grade_submission", "grade_many", "STATUSES"]
@@ -50,7 +54,10 @@ __all__ = ["SubmissionResult", "grade_submission", "grade_many", "STATUSES"]
 STATUSES = (
     "ok",
     "cell_errors",
+    "uses_reference",
     "timeout",
+    "output_limit",
+    "memory_limit",
     "tampered",
     "kernel_died",
     "submission_timeout",
@@ -62,7 +69,6 @@ STATUSES = (
 )
 """Statuses in increasing severity; a submission reports the most severe one it hit."""
 
-MAX_STREAM_CHARS = 20_000
 MAX_DISPLAYS = 20
 INTERRUPT_GRACE = 3.0
 _CODEC_SOURCE = inspect.getsource(codec)
@@ -81,6 +87,7 @@ class SubmissionResult:
     statuses: list[str] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    isolation: str = ""
 
     @property
     def total(self) -> float:
@@ -128,11 +135,11 @@ _LAUNCH = (
 """How a grading kernel starts: ipykernel as usual, without importing its debugger (0.3 s)."""
 
 
-def _spec_manager():
+def _spec_manager(jail: KernelJail):
     from jupyter_client.kernelspec import KernelSpecManager
 
     class GradingSpecs(KernelSpecManager):
-        """The named kernel spec, launched by :data:`_LAUNCH` when it is ipykernel's."""
+        """The named kernel spec, launched by :data:`_LAUNCH` inside ``jail``."""
 
         def get_kernel_spec(self, kernel_name):
             spec = super().get_kernel_spec(kernel_name)
@@ -141,32 +148,33 @@ def _spec_manager():
                 if argv[i] == "-m" and argv[i + 1] == "ipykernel_launcher":
                     argv[i : i + 2] = ["-c", _LAUNCH]
                     break
-            spec.argv = argv
+            spec.argv = jail.command(argv)
             return spec
 
     return GradingSpecs()
 
 
 class _Kernel:
-    """A fresh IPython kernel in a temporary folder, driven message by message."""
+    """A fresh IPython kernel in its own jail, driven message by message."""
 
-    def __init__(self, workdir: Path, kernel_name: str):
-        self.workdir = workdir
+    def __init__(self, jail: KernelJail, kernel_name: str):
+        self.jail = jail
         self.kernel_name = kernel_name
         self.km = None
         self.kc = None
+        self.output = 0
 
     async def start(self, timeout: float) -> None:
         from jupyter_client.manager import AsyncKernelManager
 
-        env = dict(os.environ, MPLBACKEND="Agg", PYDEVD_DISABLE_FILE_VALIDATION="1")
-        self.sockets = Path(tempfile.mkdtemp(prefix="socrl-ipc-"))
         self.km = AsyncKernelManager(kernel_name=self.kernel_name,
-                                     kernel_spec_manager=_spec_manager(),
-                                     transport="ipc", ip=str(self.sockets / "kernel"))
+                                     kernel_spec_manager=_spec_manager(self.jail),
+                                     transport="ipc", ip=str(self.jail.ipc / "kernel"))
+        self.km.connection_file = str(self.jail.ipc / "kernel.json")
+        self.km.write_connection_file()
+        self.jail.hand_over(Path(self.km.connection_file))
         await self.km.start_kernel(
-            cwd=str(self.workdir),
-            env=env,
+            cwd=str(self.jail.cwd),
             extra_arguments=["--HistoryManager.enabled=False"],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -174,6 +182,24 @@ class _Kernel:
         self.kc = self.km.client()
         self.kc.start_channels()
         await self.kc.wait_for_ready(timeout=timeout)
+
+    def interrupt(self) -> None:
+        """Send SIGINT to the kernel process itself (not to the sandbox around it)."""
+        import psutil
+
+        try:
+            top = psutil.Process(self.pid)
+            kernels = [p for p in [top, *top.children(recursive=True)]
+                       if _LAUNCH in p.cmdline() and p.name() != "bwrap"]
+            if kernels:
+                kernels[-1].send_signal(signal.SIGINT)
+        except (psutil.Error, ValueError, TypeError):
+            return
+
+    @property
+    def pid(self) -> int | None:
+        process = getattr(getattr(self.km, "provisioner", None), "process", None)
+        return None if process is None else process.pid
 
     async def alive(self) -> bool:
         return self.km is not None and await self.km.is_alive()
@@ -185,7 +211,7 @@ class _Kernel:
         if await self._collect(msg_id, run, time.monotonic() + timeout):
             return run
         run.timed_out = True
-        await self.km.interrupt_kernel()
+        self.interrupt()
         if await self._collect(msg_id, _CellRun(), time.monotonic() + INTERRUPT_GRACE):
             return run
         await self.kill()
@@ -204,9 +230,16 @@ class _Kernel:
                 if not await self.alive():
                     raise _KernelGone("the kernel exited") from None
                 continue
+            kind, content = msg["msg_type"], msg["content"]
+            if kind in ("stream", "display_data", "execute_result", "error", "update_display_data"):
+                self.output += len(json.dumps(content, default=str))
+                if self.output > self.jail.limits.output:
+                    await self.kill()
+                    raise _KernelGone(f"the notebook produced more than {self.jail.limits.output:,} "
+                                      "characters of output, so its kernel was stopped",
+                                      "output_limit")
             if msg.get("parent_header", {}).get("msg_id") != msg_id:
                 continue
-            kind, content = msg["msg_type"], msg["content"]
             if kind == "status" and content.get("execution_state") == "idle":
                 return True
             if kind == "stream":
@@ -219,8 +252,8 @@ class _Kernel:
                     run.displays.append(data[codec.MIME])
 
     async def kill(self) -> None:
-        """Stop the kernel, its process group, and every process it started."""
-        self._kill_descendants()
+        """Stop the kernel, its sandbox, and every process it started."""
+        self.jail.kill_all(self.pid)
         if self.kc is not None:
             self.kc.stop_channels()
             self.kc = None
@@ -234,25 +267,7 @@ class _Kernel:
             except Exception:  # noqa: BLE001
                 pass
             self.km = None
-        if getattr(self, "sockets", None) is not None:
-            shutil.rmtree(self.sockets, ignore_errors=True)
 
-
-    def _kill_descendants(self) -> None:
-        import psutil
-
-        process = getattr(getattr(self.km, "provisioner", None), "process", None)
-        if process is None:
-            return
-        try:
-            children = psutil.Process(process.pid).children(recursive=True)
-        except psutil.Error:
-            return
-        for child in children:
-            try:
-                child.kill()
-            except psutil.Error:
-                pass
 
 
 def _harness_code(request: str, nonce: str) -> str:
@@ -341,7 +356,8 @@ def zero_scores(exercise: Exercise, reason: str) -> list[QuestionResult]:
 
 
 async def _grade_async(path: Path, data: bytes, result: SubmissionResult, exercises,
-                       exercise, cell_timeout: float, timeout: float, kernel_name: str) -> None:
+                       exercise, cell_timeout: float, timeout: float, kernel_name: str,
+                       isolation: Isolation, limits: Limits) -> None:
     nb = _read_notebook(data, result)
     if nb is None:
         return
@@ -357,11 +373,13 @@ async def _grade_async(path: Path, data: bytes, result: SubmissionResult, exerci
         result.flag("empty_notebook", "the notebook has no code")
         result.questions = zero_scores(chosen, "the notebook has no code")
         return
-    workdir = Path(tempfile.mkdtemp(prefix="socrl-grade-"))
-    kernel = _Kernel(workdir, kernel_name)
+    jail = KernelJail(isolation, limits, chosen.allowed)
+    kernel = _Kernel(jail, kernel_name)
     done: dict[str, QuestionResult] = {}
     try:
-        (workdir / "submission.ipynb").write_bytes(data)
+        copy = jail.cwd / "submission.ipynb"
+        copy.write_bytes(data)
+        jail.hand_over(copy)
         await asyncio.wait_for(
             _run_all(kernel, cells, chosen, done, result, cell_timeout, timeout),
             timeout=timeout,
@@ -371,11 +389,26 @@ async def _grade_async(path: Path, data: bytes, result: SubmissionResult, exerci
                     f"grading this submission took longer than {timeout:g} s and was stopped")
     finally:
         await kernel.kill()
-        shutil.rmtree(workdir, ignore_errors=True)
+        jail.close()
         result.questions = [
             done.get(q.id) or score_question(q, None, "not graded: " + (result.messages or ["stopped"])[-1])
             for q in chosen.questions
         ]
+        _zero_reference_answers(cells, chosen, result)
+
+
+def _zero_reference_answers(cells, exercise: Exercise, result: SubmissionResult) -> None:
+    """Score 0 every question answered with the book's own implementation, and say why."""
+    uses = reference_uses(cells, exercise)
+    for i, q in enumerate(result.questions):
+        blocked = [c.message for c in q.cases if BLOCKED_MARKER in c.message]
+        why = uses.get(q.id) or (blocked[0].removeprefix("raised ")[:200] if blocked else None)
+        if why is None:
+            continue
+        question = exercise.question(q.id)
+        result.questions[i] = score_question(question, None, f"uses the reference: {why}")
+        result.flag("uses_reference", f"{q.id} scores 0: {why}; answers must be the notebook's "
+                    "own code, and the book's library is not available while grading")
 
 
 async def _run_all(kernel: _Kernel, cells, exercise: Exercise, done, result,
@@ -395,6 +428,11 @@ async def _run_all(kernel: _Kernel, cells, exercise: Exercise, done, result,
             if run.timed_out:
                 result.flag("timeout", f"code cell {i} ran longer than {cell_timeout:g} s "
                             "and was interrupted")
+            elif run.error and run.error.startswith("MemoryError"):
+                await kernel.kill()
+                raise _KernelGone(f"code cell {i} ran out of memory (the limit is "
+                                  f"{kernel.jail.limits.memory:,} bytes of address space), so its "
+                                  "kernel was stopped", "memory_limit")
             elif run.error:
                 result.flag("cell_errors", f"code cell {i} raised {run.error}")
         for q in exercise.questions:
@@ -414,6 +452,8 @@ async def _run_all(kernel: _Kernel, cells, exercise: Exercise, done, result,
                 done[q.id] = score_question(q, None, why)
             else:
                 done[q.id] = _score_safely(q, found[0], result)
+                if any(c.message.startswith("raised MemoryError") for c in done[q.id].cases):
+                    result.flag("memory_limit", f"{q.id}: {q.target} ran out of memory")
     except _KernelGone as exc:
         result.flag(exc.status, f"{exc}; the questions not yet graded score 0")
 
@@ -428,7 +468,9 @@ def _score_safely(question, payload, result) -> QuestionResult:
 
 def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | None = None,
                      cell_timeout: float = 30.0, timeout: float = 120.0,
-                     kernel_name: str = "python3", data: bytes | None = None) -> SubmissionResult:
+                     kernel_name: str = "python3", data: bytes | None = None,
+                     isolation: Isolation | None = None,
+                     limits: Limits | None = None) -> SubmissionResult:
     """Grade one submission file.
 
     Parameters
@@ -436,7 +478,7 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
     path : str or Path
         The submission (read only; never written).
     exercises : dict
-        Exercise name -> :class:`~lib.grading.spec.Exercise` (the hidden tests).
+        Exercise name -> :class:`~lib.grading.spec.Exercise` (the question definitions).
     exercise : str, optional
         Grade as this exercise; by default the notebook's metadata names it.
     cell_timeout, timeout : float
@@ -445,6 +487,11 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
         The Jupyter kernel to run the notebook in.
     data : bytes, optional
         The file's content, if already read.
+    isolation : Isolation, optional
+        How the kernel is contained (:func:`~lib.grading.sandbox.choose_isolation`
+        with ``"auto"`` by default).
+    limits : Limits, optional
+        The kernel's resource limits (the defaults of :class:`~lib.grading.sandbox.Limits`).
 
     Returns
     -------
@@ -454,12 +501,16 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
     start = time.monotonic()
     if exercise is not None and exercise not in exercises:
         raise ValueError(f"exercise must be one of {sorted(exercises)}, got {exercise!r}")
+    _check_timeouts(cell_timeout, timeout)
+    isolation = isolation or choose_isolation("auto", 1)
+    limits = limits or Limits()
     if data is None:
         data = path.read_bytes()
-    result = SubmissionResult(str(path), hashlib.sha256(data).hexdigest(), None)
+    result = SubmissionResult(str(path), hashlib.sha256(data).hexdigest(), None,
+                              isolation=isolation.mode)
     try:
         asyncio.run(_grade_async(path, data, result, exercises, exercise,
-                                 cell_timeout, timeout, kernel_name))
+                                 cell_timeout, timeout, kernel_name, isolation, limits))
     except Exception as exc:  # noqa: BLE001 - one broken submission must not stop a batch
         result.flag("grader_error", f"the grader failed on this file: {type(exc).__name__}: {exc}")
         if result.exercise is not None and not result.questions:
@@ -468,15 +519,31 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
     return result
 
 
+def _check_timeouts(cell_timeout: float, timeout: float) -> None:
+    for value, name in ((cell_timeout, "cell_timeout"), (timeout, "timeout")):
+        if not isinstance(value, int | float) or isinstance(value, bool) or not value > 0 \
+                or value == float("inf"):
+            raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+
+
 def grade_many(paths, exercises: dict[str, Exercise], *, exercise: str | None = None,
                workers: int = 2, cell_timeout: float = 30.0, timeout: float = 120.0,
-               kernel_name: str = "python3", progress: bool = True) -> list[SubmissionResult]:
-    """Grade many submissions in parallel, each driving its own kernel.
+               kernel_name: str = "python3", progress: bool = True,
+               isolation: str | Isolation = "auto",
+               limits: Limits | None = None) -> list[SubmissionResult]:
+    """Grade many submissions in parallel, each driving its own sealed kernel.
 
     The files are read once before grading and checked afterwards: a file that
-    changed while the batch ran (only a hostile kernel could do that) is written
-    back byte for byte and a message says so (the status is left alone: with several
-    workers the grader cannot tell which submission did it).
+    changed while the batch ran (only a kernel that is not sealed could do that)
+    is written back byte for byte and a message says so.
+
+    Parameters
+    ----------
+    isolation : {"auto", "require", "limits-only"} or Isolation
+        See :func:`~lib.grading.sandbox.choose_isolation`. When the batch cannot be
+        sealed, a warning goes to standard error.
+    limits : Limits, optional
+        Each kernel's resource limits.
 
     Returns
     -------
@@ -485,14 +552,22 @@ def grade_many(paths, exercises: dict[str, Exercise], *, exercise: str | None = 
     """
     from tqdm.auto import tqdm
 
+    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
+        raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
+    _check_timeouts(cell_timeout, timeout)
+    if not isinstance(isolation, Isolation):
+        isolation = choose_isolation(isolation, workers)
+    if isolation.warning:
+        print(isolation.warning, file=sys.stderr)
+    limits = limits or Limits()
     paths = [Path(p) for p in paths]
     contents = [p.read_bytes() for p in paths]
     results: list[SubmissionResult | None] = [None] * len(paths)
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+    with ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {
             pool.submit(grade_submission, p, exercises, exercise=exercise,
                         cell_timeout=cell_timeout, timeout=timeout,
-                        kernel_name=kernel_name, data=d): i
+                        kernel_name=kernel_name, data=d, isolation=isolation, limits=limits): i
             for i, (p, d) in enumerate(zip(paths, contents, strict=True))
         }
         bar = tqdm(total=len(paths), desc="grading", unit="nb", disable=not progress)
