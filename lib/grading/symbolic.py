@@ -1,0 +1,872 @@
+r"""Symbolic answers, graded by equivalence in the grader's process.
+
+A symbolic answer arrives as a plain data tree (:mod:`lib.grading.symtree`).
+This module validates the tree under an allow-list, evaluates it numerically,
+rebuilds it as a SymPy expression, and decides whether it equals the reference.
+No student data is ever handed to ``sympify``, ``parse_expr``, ``eval`` or an
+``srepr`` round trip: the tree is walked node by node and only the allowed
+constructors are called.
+
+Validation (:func:`check_tree`)
+    Only the node types of :mod:`lib.grading.symtree` (``Add``, ``Mul``,
+    ``Pow``, ``Integer``, ``Rational``, ``Float``, ``Symbol``, ``pi``, ``E``,
+    ``exp``, ``log``, ``sin``, ``cos``, ``tan``, ``Abs``, ``Matrix`` and a
+    top-level ``Tuple``), only the question's declared symbols, at most
+    :data:`MAX_NODES` nodes, depth at most :data:`MAX_DEPTH`, integers of at
+    most :data:`MAX_DIGITS` digits, and no constant exponent larger than
+    :data:`MAX_EXPONENT` in magnitude. Anything else raises
+    :class:`SymbolicError` with a sentence saying what was wrong; the grader
+    scores it 0 with that sentence.
+
+Decision rule (:func:`compare`), for a scalar answer :math:`a` and reference :math:`r`
+    1. *Spot checks.* Both are evaluated in complex double precision at
+       :data:`N_POINTS` points drawn in each symbol's domain (a fixed seed
+       derived from the two trees, so regrading gives the same verdict). A point
+       where :math:`r` is not finite is skipped. The point *disagrees* when
+       :math:`a` is not finite there, or
+       :math:`|a - r| > \mathrm{rtol}\,\max(|a|, |r|) + 10^{-12}`; each
+       disagreement is re-evaluated with mpmath at 50 digits (so that rounding
+       in double precision cannot fail a correct answer) and *confirmed* when
+       :math:`|a - r| > \mathrm{rtol}\,\max(|a|, |r|) + 10^{-30}` there.
+    2. A confirmed disagreement decides: **not equivalent**, and the message
+       gives the point and both values. ``simplify`` is not run.
+    3. Otherwise ``simplify(a - r) == 0`` runs in a separate process, killed
+       after ``simplify_timeout`` seconds (the grader grades in threads, where
+       ``signal.alarm`` cannot interrupt; the child also has an address-space
+       limit of :data:`WORKER_MEMORY` bytes).
+
+       * ``simplify`` gives 0: **equivalent** (proved).
+       * The spot checks agreed at :data:`MIN_VALID` or more points and
+         ``simplify`` gave something else, ran out of time or memory:
+         **equivalent** (decided by the spot checks, and the message says so).
+         ``simplify`` is not a decision procedure, and agreement at many random
+         points of a domain is the usual test of an identity.
+       * Fewer than :data:`MIN_VALID` points could be checked and ``simplify``
+         did not give 0: **not equivalent**, with a message saying that neither
+         test could show equality.
+
+    A matrix answer must have the reference's shape and every entry must be
+    equivalent; a tuple, the reference's length and every item.
+
+Floats in an answer stand for the decimal they print as (``0.5`` is 1/2,
+``0.1`` is 1/10; see :mod:`lib.grading.symtree`): ``simplify`` proves such an
+answer equal when the decimal is exact, and a float that only approximates
+the reference (``1/3`` computed in double precision) is accepted by the spot
+checks when it is within ``rtol``, as a numeric answer would be.
+"""
+
+from __future__ import annotations
+
+import atexit
+import fractions
+import hashlib
+import json
+import math
+import os
+import re
+import select
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import symtree
+
+__all__ = [
+    "SymbolicError", "Symbol", "declare", "check_tree", "from_tree", "to_tree", "spot_check",
+    "compare", "Verdict", "explain_difference", "reference_tree", "simplify_to_zero",
+    "MAX_NODES", "MAX_DEPTH", "MAX_DIGITS", "MAX_EXPONENT",
+]
+
+MAX_NODES = symtree.MAX_NODES
+MAX_DEPTH = symtree.MAX_DEPTH
+MAX_DIGITS = 60
+"""Most decimal digits of one integer (numerator or denominator) in a tree."""
+MAX_EXPONENT = 1000
+"""Largest magnitude of an exponent that holds no symbol."""
+N_POINTS = 24
+MIN_VALID = 8
+RTOL = 1e-8
+SIMPLIFY_TIMEOUT = 5.0
+WORKER_MEMORY = 2 * 1024**3
+STARTUP_TIMEOUT = 60.0
+MAX_IDLE = 4
+"""Most idle simplify workers kept for reuse."""
+
+_ASSUMPTIONS = ("real", "positive", "negative", "nonnegative", "nonpositive", "nonzero", "integer")
+_LEAVES = {
+    "Integer": {"op", "value"}, "Rational": {"op", "p", "q"}, "Float": {"op", "value"},
+    "Symbol": {"op", "name"}, "pi": {"op"}, "E": {"op"},
+}
+_ARITY = {"Add": None, "Mul": None, "Pow": 2, **{f: 1 for f in symtree.FUNCTIONS}}
+_INT = re.compile(rf"-?[0-9]{{1,{MAX_DIGITS}}}")
+_FLOAT = re.compile(r"-?[0-9]{1,20}(\.[0-9]{1,20})?(e[-+]?[0-9]{1,3})?")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,40}")
+
+
+class SymbolicError(ValueError):
+    """A tree that is malformed, too large, or outside the question's allow-list."""
+
+
+@dataclass(frozen=True)
+class Symbol:
+    """A symbol a question declares: its name, SymPy assumptions and sampling domain.
+
+    Parameters
+    ----------
+    name : str
+        The name the student's ``sympy.Symbol`` must carry.
+    assumptions : mapping of str to bool
+        Keyword arguments of ``sympy.Symbol`` (``positive=True``, ...), among
+        ``real, positive, negative, nonnegative, nonpositive, nonzero, integer``.
+    domain : (float, float), optional
+        Interval the spot checks draw from; by default (0.25, 3) for a positive
+        or nonnegative symbol, (-3, -0.25) for a negative or nonpositive one,
+        and (-3, 3) otherwise. Integer symbols draw integers in it.
+    """
+
+    name: str
+    assumptions: Mapping[str, bool] = field(default_factory=dict)
+    domain: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not _NAME.fullmatch(self.name):
+            raise ValueError(f"symbol name must be an identifier, got {self.name!r}")
+        for key, value in self.assumptions.items():
+            if key not in _ASSUMPTIONS or not isinstance(value, bool):
+                raise ValueError(f"symbol {self.name}: assumption {key}={value!r} is not one of "
+                                 f"{', '.join(_ASSUMPTIONS)} with a bool value")
+        if self.domain is not None:
+            lo, hi = self.domain
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"symbol {self.name}: domain must be (low, high) with low < high")
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """The sampling interval (``domain`` or the default of the assumptions)."""
+        if self.domain is not None:
+            return float(self.domain[0]), float(self.domain[1])
+        a = self.assumptions
+        if a.get("positive") or a.get("nonnegative"):
+            return 0.25, 3.0
+        if a.get("negative") or a.get("nonpositive"):
+            return -3.0, -0.25
+        return -3.0, 3.0
+
+    def sympy(self):
+        """The ``sympy.Symbol`` with this name and these assumptions."""
+        import sympy
+
+        return sympy.Symbol(self.name, **dict(self.assumptions))
+
+
+def declare(symbols) -> dict[str, Symbol]:
+    """Normalize a question's symbols into ``{name: Symbol}``.
+
+    Parameters
+    ----------
+    symbols : iterable of Symbol, or mapping of name to dict
+        For example ``{"mu": {"real": True}, "sigma": {"positive": True}}``;
+        a dict value may hold ``"domain": (low, high)`` beside the assumptions.
+    """
+    if isinstance(symbols, Mapping):
+        out = {}
+        for name, spec in symbols.items():
+            spec = dict(spec or {})
+            domain = spec.pop("domain", None)
+            out[name] = Symbol(name, spec, None if domain is None else tuple(domain))
+        return out
+    out = {}
+    for s in symbols:
+        if not isinstance(s, Symbol):
+            raise TypeError(f"symbols must be Symbol objects or a mapping, got {type(s).__name__}")
+        out[s.name] = s
+    return out
+
+
+def _symbols(symbols) -> dict[str, Symbol]:
+    if isinstance(symbols, Mapping) and all(isinstance(s, Symbol) for s in symbols.values()):
+        return dict(symbols)
+    return declare(symbols)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _exact(node: dict) -> fractions.Fraction:
+    op = node["op"]
+    if op == "Integer":
+        return fractions.Fraction(int(node["value"]))
+    if op == "Rational":
+        return fractions.Fraction(int(node["p"]), int(node["q"]))
+    return fractions.Fraction(node["value"])
+
+
+def _check_leaf(node: dict, op: str, names) -> None:
+    if set(node) != _LEAVES[op]:
+        raise SymbolicError(f"a {op} node must have exactly the keys {sorted(_LEAVES[op])}")
+    if op == "Integer":
+        if not isinstance(node["value"], str) or not _INT.fullmatch(node["value"]):
+            raise SymbolicError("an Integer's value must be a string of at most "
+                                f"{MAX_DIGITS} decimal digits")
+    elif op == "Rational":
+        for key in ("p", "q"):
+            if not isinstance(node[key], str) or not _INT.fullmatch(node[key]):
+                raise SymbolicError(f"a Rational's {key} must be a string of at most "
+                                    f"{MAX_DIGITS} decimal digits")
+        if int(node["q"]) <= 0:
+            raise SymbolicError("a Rational's denominator q must be positive")
+    elif op == "Float":
+        if not isinstance(node["value"], str) or not _FLOAT.fullmatch(node["value"]):
+            raise SymbolicError("a Float must be a finite decimal such as '0.25' or '1e-3'")
+        if abs(int(node["value"].partition("e")[2] or 0)) > MAX_DIGITS:
+            raise SymbolicError(f"a Float's exponent must be at most {MAX_DIGITS} in magnitude")
+    elif op == "Symbol":
+        name = node["name"]
+        if not isinstance(name, str) or name not in names:
+            allowed = ", ".join(sorted(names)) or "none"
+            shown = name if isinstance(name, str) else type(name).__name__
+            raise SymbolicError(f"symbol {str(shown)[:40]!r} is not one of the question's "
+                                f"symbols ({allowed})")
+
+
+def _walk(root, names):
+    """Validate structure iteratively; return the list of Pow nodes seen."""
+    pows = []
+    count = 0
+    stack = [(root, 0, "root")]
+    while stack:
+        node, depth, where = stack.pop()
+        count += 1
+        if count > MAX_NODES:
+            raise SymbolicError(f"the expression has more than {MAX_NODES} nodes")
+        if depth > MAX_DEPTH + 2:
+            raise SymbolicError(f"the expression is nested deeper than {MAX_DEPTH} levels")
+        if not isinstance(node, dict) or not isinstance(node.get("op"), str):
+            raise SymbolicError("every node must be a dict with a string 'op'")
+        op = node["op"]
+        if op == "TooLarge":
+            raise SymbolicError(f"the expression has more than {MAX_NODES} nodes or is nested "
+                                f"deeper than {MAX_DEPTH} levels")
+        if op == "Unsupported":
+            kind = node.get("type") if isinstance(node.get("type"), str) else "?"
+            raise SymbolicError(f"{kind[:60]!r} cannot be graded: use only + - * / **, the "
+                                "question's symbols, integers and fractions, pi, E, "
+                                f"{', '.join(symtree.FUNCTIONS)} and sqrt")
+        if op in _LEAVES:
+            _check_leaf(node, op, names)
+            continue
+        if isinstance(node.get("args"), list) and len(node["args"]) > MAX_NODES:
+            raise SymbolicError(f"the expression has more than {MAX_NODES} nodes")
+        if op in ("Tuple", "Matrix"):
+            if where not in ("root", "tuple") or (op == "Tuple" and where != "root"):
+                raise SymbolicError(f"a {op} may only be the whole answer (or an item of a tuple)")
+            keys = {"op", "args", "shape"} if op == "Matrix" else {"op", "args"}
+            if set(node) != keys or not isinstance(node["args"], list):
+                raise SymbolicError(f"a {op} node must have exactly the keys {sorted(keys)}")
+            if op == "Matrix":
+                shape = node["shape"]
+                if (not isinstance(shape, list) or len(shape) != 2
+                        or not all(type(n) is int and 1 <= n <= MAX_NODES for n in shape)
+                        or shape[0] * shape[1] != len(node["args"])):
+                    raise SymbolicError("a Matrix needs a shape [rows, cols] matching its entries")
+            elif not node["args"]:
+                raise SymbolicError("a Tuple must hold at least one item")
+            child = "tuple" if op == "Tuple" else "entry"
+            stack.extend((a, depth + 1, child) for a in node["args"])
+            continue
+        if op not in _ARITY:
+            raise SymbolicError(f"node type {op[:60]!r} is not allowed (allowed: "
+                                f"{', '.join([*_LEAVES, *_ARITY, 'Matrix', 'Tuple'])})")
+        if set(node) != {"op", "args"} or not isinstance(node["args"], list):
+            raise SymbolicError(f"a {op} node must have exactly the keys ['args', 'op']")
+        n = len(node["args"])
+        if (_ARITY[op] is None and n < 2) or (_ARITY[op] is not None and n != _ARITY[op]):
+            want = "at least 2" if _ARITY[op] is None else str(_ARITY[op])
+            raise SymbolicError(f"a {op} node needs {want} arguments, got {n}")
+        if op == "Pow":
+            pows.append(node)
+        stack.extend((a, depth + 1, "expr") for a in node["args"])
+    return pows
+
+
+def _has_symbol(root) -> bool:
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if node["op"] == "Symbol":
+            return True
+        stack.extend(node.get("args", ()))
+    return False
+
+
+def check_tree(tree, symbols) -> None:
+    """Validate a tree against the allow-list and the question's symbols.
+
+    Parameters
+    ----------
+    tree : object
+        Decoded JSON data, supposedly a tree of :mod:`lib.grading.symtree`.
+    symbols : mapping of str to Symbol
+        The question's declared symbols (:func:`declare`).
+
+    Raises
+    ------
+    SymbolicError
+        Naming the first problem found.
+    """
+    names = set(symbols)
+    pows = _walk(tree, names)
+    for node in pows:
+        exponent = node["args"][1]
+        if _has_symbol(exponent):
+            continue
+        if exponent["op"] in ("Integer", "Rational", "Float"):
+            big = abs(_exact(exponent)) > MAX_EXPONENT
+        else:
+            with np.errstate(all="ignore"):
+                value = _evaluate(exponent, {}, 1)[0]
+            big = bool(np.isfinite(value) and abs(value) > MAX_EXPONENT) or np.isinf(value)
+        if big:
+            raise SymbolicError(f"an exponent without symbols must be at most {MAX_EXPONENT} "
+                                "in magnitude")
+
+
+# --------------------------------------------------------------------------- building
+
+
+def _sympy_leaf(node: dict, sym: dict, sympy):
+    op = node["op"]
+    if op == "Symbol":
+        return sym[node["name"]]
+    if op == "pi":
+        return sympy.pi
+    if op == "E":
+        return sympy.E
+    q = _exact(node)
+    return sympy.Rational(q.numerator, q.denominator)
+
+
+def _build(root, sym: dict, sympy):
+    """Post-order construction with the allowed constructors only."""
+    ctor = {"Add": sympy.Add, "Mul": sympy.Mul, "Pow": sympy.Pow,
+            **{f: getattr(sympy, f) for f in symtree.FUNCTIONS}}
+    done: dict[int, object] = {}
+    stack = [(root, False)]
+    while stack:
+        node, expanded = stack.pop()
+        op = node["op"]
+        if op in _LEAVES:
+            done[id(node)] = _sympy_leaf(node, sym, sympy)
+        elif not expanded:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node["args"])
+        else:
+            args = [done[id(a)] for a in node["args"]]
+            if op == "Tuple":
+                done[id(node)] = tuple(args)
+            elif op == "Matrix":
+                done[id(node)] = sympy.ImmutableMatrix(node["shape"][0], node["shape"][1], args)
+            else:
+                done[id(node)] = ctor[op](*args)
+    return done[id(root)]
+
+
+def from_tree(tree, symbols):
+    """Rebuild a validated tree as a SymPy expression, ``ImmutableMatrix`` or tuple.
+
+    The symbols are created with the question's assumptions (not the
+    kernel's). Runs :func:`check_tree` first.
+    """
+    import sympy
+
+    symbols = _symbols(symbols)
+    check_tree(tree, symbols)
+    return _build(tree, {n: s.sympy() for n, s in symbols.items()}, sympy)
+
+
+def to_tree(value) -> dict:
+    """The tree of a SymPy object (grader side: references; student side: answers)."""
+    return symtree.encode(value)
+
+
+# --------------------------------------------------------------------------- numerics
+
+
+class _NonFinite(Exception):
+    pass
+
+
+def _leaf_number(node: dict) -> complex:
+    op = node["op"]
+    if op == "pi":
+        return complex(math.pi)
+    if op == "E":
+        return complex(math.e)
+    q = _exact(node)
+    try:
+        return complex(q.numerator / q.denominator)
+    except OverflowError:
+        return complex(math.inf)
+
+
+_NP = {"exp": np.exp, "log": np.log, "sin": np.sin, "cos": np.cos, "tan": np.tan, "Abs": np.abs}
+
+
+def _evaluate(root, values: Mapping[str, np.ndarray], n: int) -> np.ndarray:
+    """Evaluate a validated scalar tree at ``n`` points in complex128 (vectorized).
+
+    ``values[name]`` has shape ``(n,)``. Overflow gives inf or nan, never an error.
+    """
+    done: dict[int, np.ndarray] = {}
+    stack = [(root, False)]
+    while stack:
+        node, expanded = stack.pop()
+        op = node["op"]
+        if op == "Symbol":
+            done[id(node)] = np.asarray(values[node["name"]], dtype=np.complex128)
+        elif op in _LEAVES:
+            done[id(node)] = np.full(n, _leaf_number(node), dtype=np.complex128)
+        elif not expanded:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node["args"])
+        else:
+            args = [done[id(a)] for a in node["args"]]
+            if op == "Add":
+                out = np.sum(args, axis=0)
+            elif op == "Mul":
+                out = np.prod(args, axis=0)
+            elif op == "Pow":
+                out = np.power(args[0], args[1])
+            else:
+                out = _NP[op](args[0]).astype(np.complex128)
+            done[id(node)] = out
+    return done[id(root)]
+
+
+def _evaluate_mp(root, point: Mapping[str, float], mp):
+    """Evaluate a validated scalar tree at one point with mpmath; raises _NonFinite."""
+    funcs = {"exp": mp.exp, "log": mp.log, "sin": mp.sin, "cos": mp.cos, "tan": mp.tan,
+             "Abs": lambda z: mp.mpc(abs(z))}
+    big, tiny = mp.mpf(10) ** 10000, mp.mpf(10) ** -10000
+
+    def guard(z):
+        if not mp.isfinite(z) or abs(z) > big:
+            raise _NonFinite
+        return z
+
+    done: dict[int, object] = {}
+    stack = [(root, False)]
+    while stack:
+        node, expanded = stack.pop()
+        op = node["op"]
+        if op == "Symbol":
+            done[id(node)] = mp.mpc(point[node["name"]])
+        elif op == "pi":
+            done[id(node)] = mp.mpc(mp.pi)
+        elif op == "E":
+            done[id(node)] = mp.mpc(mp.e)
+        elif op in _LEAVES:
+            q = _exact(node)
+            done[id(node)] = guard(mp.mpc(mp.mpf(q.numerator) / q.denominator))
+        elif not expanded:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node["args"])
+        else:
+            args = [done[id(a)] for a in node["args"]]
+            if op == "Add":
+                out = mp.fsum(args)
+            elif op == "Mul":
+                out = mp.fprod(args)
+            elif op == "Pow":
+                base, exponent = args
+                if base == 0:
+                    if exponent.real <= 0:
+                        raise _NonFinite
+                    out = mp.mpc(0)
+                elif abs(exponent) * (abs(mp.log(abs(base))) + 4) > 25000:
+                    raise _NonFinite
+                else:
+                    out = mp.power(base, exponent)
+            elif op == "log" and args[0] == 0:
+                raise _NonFinite
+            elif op == "tan" and abs(mp.cos(args[0])) < tiny:
+                raise _NonFinite
+            else:
+                out = funcs[op](args[0])
+            done[id(node)] = guard(mp.mpc(out))
+    return done[id(root)]
+
+
+def _points(symbols: Mapping[str, Symbol], n: int, seed: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name in sorted(symbols):
+        s = symbols[name]
+        lo, hi = s.interval
+        if s.assumptions.get("integer"):
+            lo_i, hi_i = math.ceil(lo), math.floor(hi)
+            out[name] = rng.integers(lo_i, hi_i + 1, size=n).astype(float) if lo_i <= hi_i \
+                else np.full(n, float(lo_i))
+        else:
+            out[name] = rng.uniform(lo, hi, size=n)
+    return out
+
+
+def _seed(*trees) -> int:
+    digest = hashlib.sha256(json.dumps(trees, sort_keys=True).encode()).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
+@dataclass
+class SpotCheck:
+    """The outcome of the spot checks of one scalar answer.
+
+    ``status`` is ``"agrees"``, ``"differs"`` (a confirmed disagreement at
+    ``point``) or ``"inconclusive"`` (fewer than :data:`MIN_VALID` usable points).
+    """
+
+    status: str
+    checked: int
+    point: dict[str, float] | None = None
+    answer: complex | None = None
+    reference: complex | None = None
+
+
+def _close(a, r, rtol, atol):
+    return abs(a - r) <= rtol * max(abs(a), abs(r)) + atol
+
+
+def spot_check(answer: dict, reference: dict, symbols: Mapping[str, Symbol], *,
+               n_points: int = N_POINTS, rtol: float = RTOL) -> SpotCheck:
+    """Compare two validated scalar trees at random points of the symbols' domains.
+
+    See the module docstring, step 1. Returns a :class:`SpotCheck`.
+    """
+    import mpmath
+
+    values = _points(symbols, n_points, _seed(answer, reference))
+    with np.errstate(all="ignore"):
+        a = _evaluate(answer, values, n_points)
+        r = _evaluate(reference, values, n_points)
+        ref_ok, ans_ok = np.isfinite(r), np.isfinite(a)
+        close = ans_ok & (np.abs(a - r) <= rtol * np.maximum(np.abs(a), np.abs(r)) + 1e-12)
+    agreed = int(np.sum(ref_ok & close))
+    suspects = np.flatnonzero(ref_ok & ~close)
+    ctx = mpmath.MPContext()  # a private context: mpmath.mp is shared by the grader's threads
+    ctx.dps = 50
+    for i in suspects[:4]:
+        point = {name: float(v[i]) for name, v in values.items()}
+        try:
+            r_mp = _evaluate_mp(reference, point, ctx)
+        except (_NonFinite, ValueError, ZeroDivisionError, OverflowError):
+            continue
+        try:
+            a_mp = _evaluate_mp(answer, point, ctx)
+        except (_NonFinite, ValueError, ZeroDivisionError, OverflowError):
+            return SpotCheck("differs", agreed, point, complex("nan"), complex(r_mp))
+        if not _close(a_mp, r_mp, rtol, ctx.mpf(10) ** -30):
+            return SpotCheck("differs", agreed, point, complex(a_mp), complex(r_mp))
+        agreed += 1
+    return SpotCheck("agrees" if agreed >= MIN_VALID else "inconclusive", agreed)
+
+
+# --------------------------------------------------------------------------- simplify worker
+
+_ROOT = Path(__file__).resolve().parents[2]
+_BOOT = (f"import sys; sys.path.insert(0, {str(_ROOT)!r}); "
+         "from lib.grading.symbolic import _serve; _serve()")
+
+
+def _serve() -> None:
+    """The simplify worker's loop (child process): one JSON request per line."""
+    try:
+        import resource
+
+        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        limit = WORKER_MEMORY if hard == resource.RLIM_INFINITY else min(WORKER_MEMORY, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    except (ImportError, ValueError, OSError):
+        pass
+    import sympy
+
+    out = sys.stdout
+    out.write('{"ready": true}\n')
+    out.flush()
+    for line in sys.stdin:
+        try:
+            request = json.loads(line)
+            symbols = declare(request["symbols"])
+            zero = []
+            for a, r in request["pairs"]:
+                diff = from_tree(a, symbols) - from_tree(r, symbols)
+                zero.append(bool(sympy.simplify(diff) == 0))
+            reply = {"zero": zero}
+        except MemoryError:
+            reply = {"error": "out of memory"}
+        except Exception as exc:  # noqa: BLE001 - reported to the parent as undecided
+            reply = {"error": f"{type(exc).__name__}: {exc}"[:200]}
+        out.write(json.dumps(reply) + "\n")
+        out.flush()
+
+
+class _Worker:
+    """A child Python process running :func:`_serve`, talked to over pipes."""
+
+    def __init__(self):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-I", "-c", _BOOT], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, close_fds=True,
+        )
+        self.buffer = b""
+        if self._read(STARTUP_TIMEOUT) != {"ready": True}:
+            self.kill()
+            raise RuntimeError("the simplify worker did not start")
+
+    def _read(self, timeout: float):
+        deadline = time.monotonic() + timeout
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self.buffer:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            ready, _, _ = select.select([fd], [], [], remaining)
+            if ready:
+                chunk = os.read(fd, 65536)
+                if not chunk:
+                    return None
+                self.buffer += chunk
+        line, _, self.buffer = self.buffer.partition(b"\n")
+        return json.loads(line)
+
+    def ask(self, request: dict, timeout: float):
+        """Send one request; the reply, or ``None`` after ``timeout`` (then the worker is dead)."""
+        try:
+            self.proc.stdin.write(json.dumps(request).encode() + b"\n")
+            self.proc.stdin.flush()
+        except OSError:
+            self.kill()
+            return None
+        reply = self._read(timeout)
+        if reply is None:
+            self.kill()
+        return reply
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout):
+            try:
+                stream.close()
+            except OSError:
+                pass
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+
+_IDLE: list[_Worker] = []
+_LOCK = threading.Lock()
+
+
+def _close_idle() -> None:
+    with _LOCK:
+        while _IDLE:
+            _IDLE.pop().kill()
+
+
+atexit.register(_close_idle)
+
+
+def _release(worker: _Worker) -> None:
+    with _LOCK:
+        if len(_IDLE) < MAX_IDLE:
+            _IDLE.append(worker)
+            return
+    worker.kill()
+
+
+def simplify_to_zero(pairs, symbols: Mapping[str, Symbol], timeout: float = SIMPLIFY_TIMEOUT):
+    """Whether ``simplify(a - r) == 0`` for each pair of validated trees, in a child process.
+
+    Returns
+    -------
+    list of bool, or None
+        ``None`` when the worker ran out of time or memory or failed; it is then
+        killed, and a fresh one serves the next call.
+    """
+    request = {"symbols": {n: {**s.assumptions} for n, s in symbols.items()},
+               "pairs": [list(p) for p in pairs]}
+    with _LOCK:
+        worker = _IDLE.pop() if _IDLE else None
+    try:
+        worker = worker if worker is not None and worker.alive else _Worker()
+    except (OSError, RuntimeError):
+        return None
+    reply = worker.ask(request, timeout)
+    if reply is None or "zero" not in reply:
+        if worker.alive:
+            _release(worker)
+        return None
+    _release(worker)
+    return [bool(z) for z in reply["zero"]]
+
+
+# --------------------------------------------------------------------------- comparison
+
+
+@dataclass
+class Verdict:
+    """Whether an answer is equivalent to the reference, how it was decided, and why."""
+
+    equivalent: bool
+    message: str
+    method: str = ""
+
+
+def _entries(tree: dict) -> list[tuple[str, dict]]:
+    """Flatten a tree into labelled scalar trees (``""``, ``"[i, j]"``, ``"item k"``)."""
+    if tree["op"] == "Tuple":
+        out = []
+        for k, item in enumerate(tree["args"]):
+            out += [(f"item {k}" + (f" {label}" if label else ""), t) for label, t in _entries(item)]
+        return out
+    if tree["op"] == "Matrix":
+        _, cols = tree["shape"]
+        return [(f"[{i // cols}, {i % cols}]", t) for i, t in enumerate(tree["args"])]
+    return [("", tree)]
+
+
+def _shape(tree: dict):
+    if tree["op"] == "Tuple":
+        return ("tuple", tuple(_shape(t) for t in tree["args"]))
+    if tree["op"] == "Matrix":
+        return ("matrix", tuple(tree["shape"]))
+    return ("scalar",)
+
+
+def _describe_shape(shape) -> str:
+    if shape[0] == "scalar":
+        return "a single expression"
+    if shape[0] == "matrix":
+        return f"a {shape[1][0]} × {shape[1][1]} matrix"
+    return f"a tuple of {len(shape[1])} items"
+
+
+def _fmt(z: complex) -> str:
+    if z is None or not np.isfinite(z):
+        return "not a finite number"
+    if abs(z.imag) <= 1e-12 * max(1.0, abs(z.real)):
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g}{z.imag:+.6g}i"
+
+
+def _where(point: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} = {v:.4g}" for k, v in sorted(point.items()))
+
+
+def _differs_message(label: str, check: SpotCheck) -> str:
+    entry = f"entry {label}: " if label else ""
+    return (f"{entry}not equivalent: at {_where(check.point)} your expression is "
+            f"{_fmt(check.answer)}, the expected one {_fmt(check.reference)}")
+
+
+def reference_tree(reference, symbols: Mapping[str, Symbol]) -> dict:
+    """The validated tree of a question's reference (a SymPy object or a tree).
+
+    Raises
+    ------
+    ValueError
+        When the reference itself breaks the rules (an authoring slip, such as
+        a symbol the question does not declare).
+    """
+    tree = reference if isinstance(reference, dict) else to_tree(reference)
+    try:
+        check_tree(tree, symbols)
+    except SymbolicError as exc:
+        raise ValueError(f"the reference is not a valid symbolic answer: {exc}") from exc
+    return tree
+
+
+def compare(answer, reference, symbols, *, rtol: float = RTOL, n_points: int = N_POINTS,
+            simplify_timeout: float = SIMPLIFY_TIMEOUT, use_simplify: bool = True) -> Verdict:
+    """Decide whether ``answer`` is equivalent to ``reference`` (the module's decision rule).
+
+    Parameters
+    ----------
+    answer : object
+        The decoded data the kernel sent, supposedly a tree; never re-encoded.
+    reference : sympy object or dict
+        The question's reference (trusted; validated too, to catch authoring slips).
+    symbols : mapping
+        The question's symbols (:func:`declare`).
+    rtol : float
+        Relative tolerance of the spot checks.
+    simplify_timeout : float
+        Seconds allowed to ``simplify`` for the whole answer.
+    use_simplify : bool
+        ``False`` stops after the spot checks (instant feedback).
+
+    Returns
+    -------
+    Verdict
+        Never raises for a bad answer: a malformed tree gives ``equivalent=False``
+        and the reason.
+    """
+    symbols = _symbols(symbols)
+    ref_tree = reference_tree(reference, symbols)
+    ans_tree = answer
+    try:
+        check_tree(ans_tree, symbols)
+    except SymbolicError as exc:
+        return Verdict(False, f"unreadable answer: {exc}", "invalid")
+    if _shape(ans_tree) != _shape(ref_tree):
+        return Verdict(False, f"the answer is {_describe_shape(_shape(ans_tree))}, expected "
+                       f"{_describe_shape(_shape(ref_tree))}", "shape")
+    pairs = list(zip(_entries(ans_tree), _entries(ref_tree), strict=True))
+    checks = []
+    for (label, a), (_, r) in pairs:
+        check = spot_check(a, r, symbols, n_points=n_points, rtol=rtol)
+        if check.status == "differs":
+            return Verdict(False, _differs_message(label, check), "spot checks")
+        checks.append(check)
+    zero = None
+    if use_simplify:
+        zero = simplify_to_zero([(a, r) for (_, a), (_, r) in pairs], symbols, simplify_timeout)
+    if zero is not None and all(zero):
+        return Verdict(True, "equivalent: simplify(answer - reference) is 0", "simplify")
+    for ((label, _), _), check, z in zip(pairs, checks, zero or [False] * len(pairs),
+                                         strict=True):
+        if check.status == "inconclusive" and not z:
+            entry = f"entry {label}: " if label else ""
+            return Verdict(False, f"{entry}could not be shown equivalent: only {check.checked} "
+                           f"of {n_points} random points gave finite values, and simplify did "
+                           "not reduce the difference to 0", "undecided")
+    n = min(c.checked for c in checks)
+    why = ("simplify was not run" if not use_simplify else
+           f"simplify did not finish within {simplify_timeout:g} s" if zero is None else
+           "simplify did not reduce the difference to 0")
+    return Verdict(True, f"equivalent: equal at {n} or more random points of the domain "
+                   f"({why})", "spot checks")
+
+
+def explain_difference(answer, reference, symbols, *, rtol: float = RTOL) -> str:
+    """A one-line verdict for instant feedback: equal, or a point where the two differ.
+
+    Parameters
+    ----------
+    answer, reference : sympy object
+        The student's expression (or matrix, or tuple) and the expected one.
+    symbols : mapping
+        The question's symbols (:func:`declare`).
+
+    Spot checks only (no ``simplify``), so it returns in milliseconds.
+    """
+    return compare(to_tree(answer), reference, symbols, rtol=rtol, use_simplify=False).message
