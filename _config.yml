@@ -50,11 +50,15 @@ latex:
 
 sphinx:
   extra_extensions:
+    - sphinx.ext.autodoc
+    - sphinx.ext.autosummary
+    - sphinx.ext.napoleon
     - sphinx_proof
     - sphinx_exercise
     - sphinx-mathjax-offline
   local_extensions:
     book_html: _ext
+    lib_api: _ext
   config:
     # MathJax 3 served from the book itself (copied into _static by sphinx-mathjax-offline).
     mathjax_path: mathjax/tex-chtml.js
@@ -66,3 +70,15 @@ sphinx:
     bibtex_default_style: plain
     proof_minimal_theme: false
     suppress_warnings: ["mystnb.unknown_mime_type"]
+    # The API pages (api/): numpydoc docstrings read by napoleon, members in source order.
+    # Parameter and return types stay text ("array_like, shape (S, A)"), not references.
+    autodoc_member_order: bysource
+    autodoc_typehints: signature
+    autodoc_preserve_defaults: true
+    autosummary_generate: false
+    napoleon_google_docstring: false
+    napoleon_numpy_docstring: true
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    napoleon_use_ivar: true
+

@@ -17,3 +17,14 @@ parts:
   - caption: Appendix
     chapters:
       - file: chapters/appendix_performance
+  - caption: API reference
+    chapters:
+      - file: api/index
+      - file: api/pendulum
+      - file: api/mdp
+      - file: api/grid
+      - file: api/policies
+      - file: api/gradients
+      - file: api/training
+      - file: api/dp
+      - file: api/plotting

@@ -1,16 +1,19 @@
 """Shared code of the lecture book on stochastic optimal control and reinforcement learning.
 
 The chapters, exercises, tests and benchmarks import everything from here; the
-algorithms live only in this package. Modules:
+algorithms live only in this package. Its modules:
 
-``pendulum``   the lecture's pendulum: dynamics, Euler and noisy steps, a balancing task
-``mdp``        finite MDPs, trajectory sampling, Fact 1, exact returns
-``grid``       the 4×4 gridworld and its pictures
-``policies``   direct, softmax, neural softmax and Gaussian policies
-``gradients``  the exact policy gradient and the REINFORCE estimators
-``training``   the REINFORCE loop and rollouts of Gymnasium-style simulators
-``dp``         backward recursion, value iteration, LQR
-``plotting``   the book's figure style
+* :mod:`lib.pendulum`: the lecture's pendulum: dynamics, Euler and noisy steps, a balancing task;
+* :mod:`lib.mdp`: finite MDPs, trajectory sampling, Fact 1, exact returns;
+* :mod:`lib.grid`: the 4×4 gridworld and its pictures;
+* :mod:`lib.policies`: direct, softmax, neural softmax and Gaussian policies;
+* :mod:`lib.gradients`: the exact policy gradient and the REINFORCE estimators;
+* :mod:`lib.training`: the REINFORCE loop and rollouts of Gymnasium-style simulators;
+* :mod:`lib.dp`: backward recursion, value iteration, LQR;
+* :mod:`lib.plotting`: the book's figure style.
+
+The most used names are importable from the package itself (``lib.expected_return`` is
+:func:`lib.mdp.expected_return`).
 """
 
 from . import dp, gradients, grid, mdp, pendulum, plotting, policies, training

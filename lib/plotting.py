@@ -21,7 +21,7 @@ PALETTE = (
 """The Okabe–Ito color-blind-safe palette, in the order the book uses it."""
 
 FIGSIZE = (6.0, 3.6)
-"""Default figure size in inches: one panel."""
+"""The default figure size in inches, for one panel."""
 
 WIDE = (8.0, 3.4)
 """Figure size for two panels side by side."""

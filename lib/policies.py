@@ -217,6 +217,11 @@ class SoftmaxPolicy(_Tabular):
         return softmax(_theta(theta, self.shape), axis=1)
 
     def log_prob(self, theta, states, actions) -> np.ndarray:
+        r"""The log-probabilities :math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(m,)``.
+
+        :math:`\log \pi_\theta(a \mid s) = \theta_{s,a} - \log \sum_{a'} e^{\theta_{s,a'}}`, computed as
+        :func:`log_softmax`, so large logits do not overflow.
+        """
         s, a = _pair(self, states, actions)
         return log_softmax(_theta(theta, self.shape), axis=1)[s, a]
 
@@ -286,6 +291,7 @@ class NeuralSoftmaxPolicy:
 
     @property
     def n_states(self) -> int:
+        """Number of states :math:`|S|`, the rows of ``features``."""
         return self.features.shape[0]
 
     @property
@@ -325,10 +331,15 @@ class NeuralSoftmaxPolicy:
         return softmax(self.logits(theta), axis=1)
 
     def log_prob(self, theta, states, actions) -> np.ndarray:
+        r"""The log-probabilities :math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(m,)``.
+
+        :math:`\log \pi_\theta(a \mid s) = f_\theta(s, a) - \log \sum_{a'} e^{f_\theta(s, a')}`, by :func:`log_softmax`.
+        """
         s, a = _pair(self, states, actions)
         return log_softmax(self.logits(theta, s), axis=1)[np.arange(s.size), a]
 
     def sample(self, theta, states, rng: np.random.Generator) -> np.ndarray:
+        r"""One action :math:`a_j \sim \pi_\theta(\cdot \mid s_j)` per state, shape ``(m,)``."""
         s = _indices(states, "states", self.n_states)
         return _sample_table(self.probs(theta)[s], rng)
 
@@ -509,6 +520,11 @@ class GaussianPolicy:
         return s, (a - _gaussian_mean_unchecked(W, b, s)) * np.exp(-ell), ell
 
     def log_prob(self, theta, states, actions) -> np.ndarray:
+        r"""The log-densities :math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(n,)``.
+
+        :math:`\log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \sum_i \ell_{\theta,i}(s)
+        - \tfrac m2 \log 2\pi` with :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell_\theta(s)}`.
+        """
         _, z, ell = self._z(theta, states, actions)
         log_det = ell.sum(axis=-1)
         return -0.5 * np.sum(z**2, axis=1) - log_det - 0.5 * self.action_dim * np.log(2 * np.pi)
@@ -525,6 +541,10 @@ class GaussianPolicy:
         return np.concatenate(blocks, axis=1)
 
     def weighted_grad_log_prob(self, theta, states, actions, weights) -> np.ndarray:
+        r""":math:`\sum_j w_j \nabla_\theta \log \pi_\theta(a_j \mid s_j)`, shape ``(d,)``.
+
+        The weighted sum of the scores of :meth:`grad_log_prob`, without forming them one by one.
+        """
         s, z, ell = self._z(theta, states, actions)
         w = _weights(weights, s.shape[0])
         g_b = z * np.exp(-ell) * w[:, None]

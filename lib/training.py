@@ -208,7 +208,7 @@ def reinforce(
         :math:`\alpha > 0`.
     rng : numpy.random.Generator
     gamma : float, optional
-        The discount; taken from the MDP when ``system`` is a :class:`FiniteMDP`
+        The discount; taken from the MDP when ``system`` is a :class:`~lib.mdp.FiniteMDP`
         (another value raises ``ValueError``, since the exact return uses the MDP's),
         1 otherwise.
     reward_to_go, baseline
@@ -234,7 +234,7 @@ def reinforce(
         ``"estimated_return"``: the mean sampled return of the batch used at each
         iteration (the last entry from a fresh batch at the final :math:`\theta`);
         ``"episodes"``: episodes sampled before each entry; and, for a
-        :class:`FiniteMDP`, ``"exact_return"``: :math:`J_H` of each iterate.
+        :class:`~lib.mdp.FiniteMDP`, ``"exact_return"``: :math:`J_H` of each iterate.
     """
     horizon = check_integer(horizon, "horizon")
     n_episodes = check_integer(n_episodes, "n_episodes", minimum=1)
