@@ -30,10 +30,10 @@ has conditional mean zero and multiplies a reward that no longer changes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
+from . import _sampling
 from ._checks import as_float_array, check_generator, check_integer
 
 __all__ = [
@@ -183,56 +183,150 @@ def _check_distribution(p: np.ndarray, name: str, what: str) -> None:
 class Trajectories:
     r"""A batch of :math:`n` trajectories :math:`\tau_H` of one horizon :math:`H`.
 
-    Build it from explicit arrays, ``Trajectories(states, actions, rewards, mask)``, or,
-    as :func:`sample_trajectories` does, from the episode lengths and the reward table
-    of a finite MDP (``lengths=`` and ``reward_table=``); then ``rewards`` and ``mask``
-    are computed when first read, so a large batch holds only its small integer arrays
-    until an estimator needs the rewards.
+    A trajectory holds :math:`H + 1` steps :math:`(s_t, a_t, r_t)` and the state :math:`s_{H+1}`
+    after the last one. The batch holds its states in one of two forms:
 
-    Attributes
+    * *indices* (:attr:`indexed` is ``True``), as a finite MDP numbers them: ``states`` of shape
+      ``(n, H + 2)`` and ``actions`` of shape ``(n, H + 1)``, both of an integer type;
+    * *vectors*, as a simulator observes them: ``states`` of shape ``(n, H + 2, k)`` and
+      ``actions`` of shape ``(n, H + 1, m)``, both float.
+
+    The constructor checks these shapes once; to build a batch from the visited states
+    :math:`s_0, \dots, s_H` alone, without :math:`s_{H+1}`, use :meth:`from_steps`.
+
+    Parameters
     ----------
-    states : numpy.ndarray, shape (n, H + 2), unsigned int
+    states : array_like, shape (n, H + 2) of int, or (n, H + 2, k) of float
         :math:`s_0, \dots, s_{H+1}`.
-    actions : numpy.ndarray, shape (n, H + 1), unsigned int
+    actions : array_like, shape (n, H + 1) of int, or (n, H + 1, m) of float
         :math:`a_0, \dots, a_H`.
-    rewards : numpy.ndarray, shape (n, H + 1), float64
-        :math:`r(s_t, a_t)`.
-    mask : numpy.ndarray, shape (n, H + 1), bool
-        ``True`` where step :math:`t` was sampled; ``False`` after the trajectory
-        entered an absorbing zero-reward state (there the state stays, the action is
-        recorded as 0 and the reward is 0).
+    rewards : array_like, shape (n, H + 1)
+        :math:`r_t = r(s_t, a_t)`, stored as float64.
+    mask : array_like of bool, shape (n, H + 1), optional
+        ``True`` where step :math:`t` was taken; ``False`` after an episode ended (there the
+        state stays, the action is 0 and the reward 0). All ``True`` by default.
+
+    Raises
+    ------
+    ValueError
+        If a shape disagrees with the others, the states and actions are not both indices or
+        both vectors, an index is negative, or a reward is not finite.
+
+    Examples
+    --------
+    >>> traj = Trajectories([[0, 1, 1]], [[1, 0]], [[0.0, 1.0]])
+    >>> traj.n, traj.horizon, traj.indexed
+    (1, 1, True)
     """
 
-    def __init__(self, states, actions, rewards=None, mask=None, *, lengths=None, reward_table=None):
-        self.states = states
-        self.actions = actions
-        if rewards is None and reward_table is None:
-            raise ValueError("Trajectories needs rewards, or a reward_table to compute them from")
-        if mask is None and lengths is None:
-            raise ValueError("Trajectories needs a mask, or the lengths of the episodes")
+    def __init__(self, states, actions, rewards, mask=None):
+        states, actions = np.asarray(states), np.asarray(actions)
+        indexed = states.ndim == 2
+        if indexed:
+            states = _check_indices(states, "states", None, 2, cast=False)
+            actions = _check_indices(actions, "actions", None, 2, cast=False)
+        elif states.ndim == 3 and actions.ndim == 3:
+            states = as_float_array(states, "states")
+            actions = as_float_array(actions, "actions")
+        else:
+            raise ValueError(
+                "states and actions must be indices of shapes (n, H + 2) and (n, H + 1), or vectors of "
+                f"shapes (n, H + 2, k) and (n, H + 1, m); got shapes {states.shape} and {actions.shape}"
+            )
+        n, steps = actions.shape[:2]
+        if states.shape[:2] != (n, steps + 1):
+            raise ValueError(
+                f"states must hold H + 2 = {steps + 1} states per trajectory to match actions of shape "
+                f"{actions.shape}, got shape {states.shape}; Trajectories.from_steps adds s_(H+1)"
+            )
+        rewards = as_float_array(rewards, "rewards", shape=(n, steps))
+        if mask is None:
+            mask = np.ones((n, steps), dtype=bool)
+        mask = np.asarray(mask)
+        if mask.dtype != bool or mask.shape != (n, steps):
+            raise ValueError(f"mask must be a bool array of shape {(n, steps)}, got {mask.dtype} {mask.shape}")
+        self._states, self._actions = states, actions
         self._rewards, self._mask = rewards, mask
-        self._lengths, self._reward_table = lengths, reward_table
+        self._lengths = self._reward_table = None
+
+    @classmethod
+    def from_steps(cls, states, actions, rewards, mask=None) -> Trajectories:
+        r"""A batch from the states :math:`s_0, \dots, s_H` of the steps, without :math:`s_{H+1}`.
+
+        The state after the last step is taken to be :math:`s_{H+1} = s_H`. Nothing in
+        :mod:`lib.gradients` reads :math:`s_{H+1}`, so the estimators are the same whatever it is.
+
+        Parameters
+        ----------
+        states : array_like, shape (n, H + 1) of int, or (n, H + 1, k) of float
+            :math:`s_0, \dots, s_H`.
+        actions, rewards, mask
+            As in :class:`Trajectories`.
+
+        Examples
+        --------
+        >>> Trajectories.from_steps([[0, 1]], [[1, 0]], [[0.0, 1.0]]).states
+        array([[0, 1, 1]])
+        """
+        states = np.asarray(states)
+        if states.ndim not in (2, 3) or states.shape[1] == 0:
+            raise ValueError(f"states must have shape (n, H + 1) or (n, H + 1, k), got shape {states.shape}")
+        return cls(np.concatenate([states, states[:, -1:]], axis=1), actions, rewards, mask)
+
+    @classmethod
+    def _sampled(cls, states: np.ndarray, actions: np.ndarray, lengths: np.ndarray, reward_table: np.ndarray):
+        """What :func:`sample_trajectories` returns: rewards and mask computed when first read.
+
+        A large batch then holds only its small integer arrays until an estimator needs the
+        rewards. The arrays come from the sampler, so they are not checked again.
+        """
+        traj = cls.__new__(cls)
+        traj._states, traj._actions = states, actions
+        traj._rewards = traj._mask = None
+        traj._lengths, traj._reward_table = lengths, reward_table
+        return traj
+
+    @property
+    def states(self) -> np.ndarray:
+        r""":math:`s_0, \dots, s_{H+1}`: shape ``(n, H + 2)`` (indices) or ``(n, H + 2, k)`` (vectors)."""
+        return self._states
+
+    @property
+    def actions(self) -> np.ndarray:
+        r""":math:`a_0, \dots, a_H`: shape ``(n, H + 1)`` (indices) or ``(n, H + 1, m)`` (vectors)."""
+        return self._actions
+
+    @property
+    def indexed(self) -> bool:
+        """Whether the states and actions are indices (``True``) or vectors (``False``)."""
+        return self._states.ndim == 2
 
     @property
     def n(self) -> int:
-        """Number of trajectories."""
-        return self.actions.shape[0]
+        """Number of trajectories :math:`n`."""
+        return self._actions.shape[0]
 
     @property
     def horizon(self) -> int:
         """The horizon :math:`H` (the last action's time index)."""
-        return self.actions.shape[1] - 1
+        return self._actions.shape[1] - 1
 
     @property
     def mask(self) -> np.ndarray:
+        r"""``True`` where step :math:`t` was taken, shape ``(n, H + 1)``, bool.
+
+        From :func:`sample_trajectories`, ``False`` after the trajectory entered an absorbing
+        zero-reward state; from :func:`~lib.training.rollout`, after the episode ended.
+        """
         if self._mask is None:
             self._mask = np.arange(self.horizon + 1)[None, :] < self._lengths[:, None]
         return self._mask
 
     @property
     def rewards(self) -> np.ndarray:
+        r"""The rewards :math:`r_t = r(s_t, a_t)`, shape ``(n, H + 1)``, float64; 0 where :attr:`mask` is ``False``."""
         if self._rewards is None:
-            r = self._reward_table[self.states[:, :-1], self.actions]
+            r = self._reward_table[self._states[:, :-1], self._actions]
             r[~self.mask] = 0.0
             self._rewards = r
         return self._rewards
@@ -240,105 +334,6 @@ class Trajectories:
 
 def _check_horizon(horizon) -> int:
     return check_integer(horizon, "horizon", minimum=0)
-
-
-def _cdf(probs: np.ndarray) -> np.ndarray:
-    """Row-wise cumulative sums scaled so that each row ends at exactly 1.
-
-    Rows are probability vectors only to within 1e-8; without the scaling a uniform
-    draw above the last cumulative sum would land on a trailing outcome of
-    probability 0. After it, every entry from the last positive probability on is
-    exactly 1, so a draw ``u < 1`` never selects an outcome of probability 0.
-    """
-    cdf = np.cumsum(probs, axis=-1)
-    return cdf / cdf[..., -1:]
-
-
-class _StepTable(NamedTuple):
-    r"""The joint law of one step, :math:`(a, s') \sim \pi(a \mid s)\, P(s' \mid s, a)`, per state.
-
-    Row ``s`` lists the ``K`` pairs of positive probability (padded with pairs of
-    probability 0 at the end); outcome ``o = s K + j`` is the ``j``-th pair of row ``s``.
-
-    Attributes
-    ----------
-    cdf : numpy.ndarray, shape (S K,)
-        Cumulative probabilities of each row (from :func:`_cdf`), flattened.
-    guide : numpy.ndarray, shape (S G,)
-        ``guide[s G + c]`` is the first outcome of row ``s`` whose cumulative
-        probability exceeds ``c / G``: the start of the search for a draw in
-        :math:`[c/G, (c+1)/G)`.
-    cells : int
-        ``G``, a power of two, so that ``u * G`` and ``cdf * G`` are exact.
-    rounds : int
-        The largest number of cumulative probabilities strictly inside one cell:
-        that many comparisons finish every search.
-    action, next_state : numpy.ndarray, shape (S K,)
-        The pair :math:`(a, s')` of each outcome (``next_state`` as ``intp``, an index
-        into the tables).
-    """
-
-    cdf: np.ndarray
-    guide: np.ndarray
-    cells: int
-    rounds: int
-    action: np.ndarray
-    next_state: np.ndarray
-
-
-_GUIDE_ENTRIES = 1 << 20
-
-
-def _guide(cdf: np.ndarray) -> tuple[np.ndarray, int, int]:
-    """The guide table of the rows of ``cdf`` (R, K) from :func:`_cdf`: ``(guide, cells, rounds)``.
-
-    ``cells`` is a power of two of about 16 K (fewer when R is large), so ``cdf * cells``
-    is exact and ``guide[r, c] = #{j : cdf[r, j] <= c / cells}`` is a count of ceilings.
-    ``guide`` is returned flat, as indices into ``cdf.ravel()``.
-    """
-    n_rows, k = cdf.shape
-    width = 1 << (k - 1).bit_length()
-    cells = width << max(0, min(4, (_GUIDE_ENTRIES // (n_rows * width)).bit_length() - 1))
-    scaled = cdf * cells
-    offset = np.arange(n_rows)[:, None] * (cells + 1)
-    count = np.bincount((np.ceil(scaled).astype(np.intp) + offset).ravel(), minlength=n_rows * (cells + 1))
-    guide = np.cumsum(count.reshape(n_rows, cells + 1)[:, :cells], axis=1) + np.arange(n_rows)[:, None] * k
-    inside = np.floor(scaled) != scaled
-    crowded = np.bincount((np.floor(scaled).astype(np.intp) + offset)[inside], minlength=1)
-    return guide.ravel(), cells, int(crowded.max())
-
-
-def _step_table(P: np.ndarray, pi: np.ndarray) -> _StepTable:
-    """The :class:`_StepTable` of the kernel ``P`` (S, A, S) under the policy table ``pi`` (S, A)."""
-    n_s, n_a = pi.shape
-    joint = (pi[:, :, None] * P).reshape(n_s, n_a * n_s)
-    positive = joint > 0
-    k = max(int(positive.sum(axis=1).max()), 1)
-    pairs = np.argsort(~positive, axis=1, kind="stable")[:, :k]
-    cdf = _cdf(joint[np.arange(n_s)[:, None], pairs])
-    guide, cells, rounds = _guide(cdf)
-    return _StepTable(
-        cdf=cdf.ravel(),
-        guide=guide,
-        cells=cells,
-        rounds=rounds,
-        action=(pairs // n_s).astype(index_dtype(n_a)).ravel(),
-        next_state=(pairs % n_s).ravel(),
-    )
-
-
-def _draw(table: _StepTable, s: np.ndarray, u: np.ndarray) -> np.ndarray:
-    r"""Inverse-CDF sampling of one outcome per row ``s[i]`` for the uniform draw ``u[i]`` in [0, 1).
-
-    The outcome is the first ``o`` of row ``s[i]`` with ``cdf[o] > u[i]`` (exactly the
-    inverse CDF), found by starting at the guide entry of the cell of ``u[i]`` and
-    stepping past at most ``rounds`` cumulative probabilities (Chen and Asau's guide
-    table): a fixed handful of array operations whatever the number of outcomes.
-    """
-    o = table.guide.take(s * table.cells + (u * table.cells).astype(np.intp))
-    for _ in range(table.rounds):
-        o += u >= table.cdf.take(o)
-    return o
 
 
 def sample_trajectories(
@@ -372,12 +367,12 @@ def sample_trajectories(
     horizon = _check_horizon(horizon)
     n = check_integer(n, "n", minimum=1)
     rng = check_generator(rng)
-    table = _step_table(mdp.P, _policy_table(mdp, policy, theta))
+    table = _sampling.step_table(mdp.P, _policy_table(mdp, policy, theta))
     # Time-major buffers: every step writes contiguous rows. The results are their transposes (views).
     states = np.empty((horizon + 2, n), dtype=index_dtype(mdp.n_states))
     actions = np.zeros((horizon + 1, n), dtype=index_dtype(mdp.n_actions))
     lengths = np.full(n, horizon + 1, dtype=np.intp)
-    s = np.searchsorted(_cdf(mdp.rho), rng.random(n), side="right")
+    s = np.searchsorted(_sampling.scaled_cdf(mdp.rho), rng.random(n), side="right")
     states[0] = s
     live = np.flatnonzero(~mdp.absorbing[s])
     lengths[mdp.absorbing[s]] = 0
@@ -387,7 +382,7 @@ def sample_trajectories(
         if live.size == 0:
             states[t + 2:] = states[t + 1]
             break
-        o = _draw(table, s, rng.random(live.size))
+        o = _sampling.draw(table, s, rng.random(live.size))
         actions[t, live] = table.action.take(o)
         s = table.next_state.take(o)
         states[t + 1, live] = s
@@ -396,7 +391,7 @@ def sample_trajectories(
             lengths[live[stopped]] = t + 1
             keep = ~stopped
             live, s = live[keep], s[keep]
-    return Trajectories(states.T, actions.T, lengths=lengths, reward_table=mdp.r)
+    return Trajectories._sampled(states.T, actions.T, lengths, mdp.r)
 
 
 def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
@@ -409,13 +404,15 @@ def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
     return pi
 
 
-def _check_indices(arr, name: str, upper: int, ndim: int) -> np.ndarray:
+def _check_indices(arr, name: str, upper: int | None, ndim: int, cast: bool = True) -> np.ndarray:
+    """``arr`` as an integer array of ``ndim`` dimensions, entries in ``0 … upper - 1`` (any >= 0 if ``upper=None``)."""
     arr = np.asarray(arr)
     if arr.ndim != ndim or not np.issubdtype(arr.dtype, np.integer):
         raise ValueError(f"{name} must be an integer array with {ndim} dimensions, got {arr.dtype} {arr.shape}")
-    if arr.size and (arr.min() < 0 or arr.max() >= upper):
-        raise ValueError(f"{name} must hold indices in 0 … {upper - 1}")
-    return arr.astype(np.intp)
+    if arr.size and (arr.min() < 0 or (upper is not None and arr.max() >= upper)):
+        bound = "indices >= 0" if upper is None else f"indices in 0 … {upper - 1}"
+        raise ValueError(f"{name} must hold {bound}")
+    return arr.astype(np.intp) if cast else arr
 
 
 def trajectory_probability(

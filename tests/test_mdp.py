@@ -20,7 +20,7 @@ from _enumerate import (
     fact1,
     random_mdp,
 )
-from hypothesis import example, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lib import (
@@ -34,11 +34,11 @@ from lib import (
     expected_return,
     gridworld,
     policy_values,
+    reinforce_gradient,
     sample_trajectories,
     state_distributions,
     trajectory_probability,
 )
-from lib.mdp import _cdf, _draw, _guide, _step_table, _StepTable
 
 S, A, H = 3, 2, 2
 
@@ -222,59 +222,6 @@ def test_sample_never_lands_on_a_trailing_zero_probability_outcome():
     assert np.all(trajectory_probability(mdp, DirectPolicy(3, 2), theta, traj.states, traj.actions) > 0)
     a = DirectPolicy(3, 2).sample(theta, np.array([1, 2, 0]), _TopGenerator(np.random.PCG64(0)))
     np.testing.assert_array_equal(a, [0, 0, 1])
-
-
-@st.composite
-def crowded_rows(draw):
-    """Probability rows with zeros, ties and clusters of tiny probabilities that share one guide cell."""
-    n_rows = draw(st.integers(1, 4))
-    k = draw(st.integers(1, 12))
-    weights = st.one_of(st.just(0.0), st.floats(1e-12, 1e-6), st.floats(1e-3, 1.0))
-    rows = np.array(draw(st.lists(st.lists(weights, min_size=k, max_size=k), min_size=n_rows, max_size=n_rows)))
-    rows[:, 0] += rows.sum(axis=1) == 0
-    return rows / rows.sum(axis=1, keepdims=True)
-
-
-@settings(max_examples=200, deadline=None)
-@given(crowded_rows(), st.integers(0, 2**32 - 1))
-@example(np.array([[0.5, 1e-9, 1e-9, 0.0, 1e-9, 0.5 - 3e-9]]), 0)
-def test_guide_table_draw_is_the_exact_inverse_cdf(rows, seed):
-    """``_draw`` returns the first outcome with cumulative probability above ``u``, at every breakpoint too."""
-    cdf = _cdf(rows)
-    guide, cells, rounds = _guide(cdf)
-    table = _StepTable(cdf.ravel(), guide, cells, rounds, action=None, next_state=None)
-    edges = np.concatenate([cdf.ravel(), np.arange(cells) / cells])
-    u = np.concatenate([np.random.default_rng(seed).random(200), edges, np.nextafter(edges, -1.0)])
-    u = u[(u >= 0) & (u < 1)]
-    for s in range(rows.shape[0]):
-        expected = s * rows.shape[1] + (u[:, None] >= cdf[s]).sum(axis=1)
-        np.testing.assert_array_equal(_draw(table, np.full(u.size, s), u), expected)
-        assert np.all(rows[s][expected - s * rows.shape[1]] > 0)
-
-
-def test_guide_table_counts_the_rounds_a_crowded_cell_needs():
-    """Three tiny outcomes inside one of the 128 cells need at least three comparisons after the guide's start."""
-    _, cells, rounds = _guide(_cdf(np.array([[0.5, 1e-9, 1e-9, 0.0, 1e-9, 0.5 - 3e-9]])))
-    assert cells == 128 and rounds >= 3
-
-
-def test_step_table_pairs_have_the_joint_probabilities_of_policy_and_kernel():
-    """Row s of the joint table lists every (a, s') with probability π(a | s) P(s' | s, a) > 0, and only those."""
-    rng = np.random.default_rng(3)
-    mdp = random_mdp(rng, absorbing=(2,))
-    P = mdp.P.copy()
-    P[0, 1] = [0.0, 1.0, 0.0]
-    pi = np.array([[0.25, 0.75], [1.0, 0.0], [0.5, 0.5]])
-    table = _step_table(P, pi)
-    k = table.cdf.size // S
-    probs = np.diff(table.cdf.reshape(S, k), axis=1, prepend=0.0)
-    for s in range(S):
-        row = slice(s * k, (s + 1) * k)
-        pairs = zip(table.action[row], table.next_state[row], probs[s], strict=True)
-        found = {(int(a), int(s2)): p for a, s2, p in pairs if p > 0}
-        expected = {(a, s2): pi[s, a] * P[s, a, s2] for a in range(A) for s2 in range(S) if pi[s, a] * P[s, a, s2] > 0}
-        assert found.keys() == expected.keys()
-        np.testing.assert_allclose([found[key] for key in expected], list(expected.values()), rtol=1e-12)
 
 
 # --- exact returns and marginals ------------------------------------------------------
@@ -658,9 +605,48 @@ def test_sampled_rewards_and_mask_are_computed_from_the_table_and_the_lengths():
     assert np.all(mask[:, :-1] >= mask[:, 1:]), "a trajectory is never resumed once stopped"
 
 
-def test_trajectories_need_rewards_and_a_mask_or_what_they_are_computed_from():
-    states, actions = np.zeros((1, 3), np.uint8), np.zeros((1, 2), np.uint8)
-    with pytest.raises(ValueError, match="rewards"):
-        Trajectories(states, actions, mask=np.ones((1, 2), bool))
-    with pytest.raises(ValueError, match="mask"):
-        Trajectories(states, actions, rewards=np.zeros((1, 2)))
+def test_trajectories_check_their_shapes_once_and_name_the_argument():
+    states, actions, rewards = np.zeros((2, 3), np.uint8), np.zeros((2, 2), np.uint8), np.zeros((2, 2))
+    with pytest.raises(ValueError, match="states must hold H \\+ 2 = 3 states.*from_steps"):
+        Trajectories(states[:, :2], actions, rewards)
+    with pytest.raises(ValueError, match="rewards must have shape"):
+        Trajectories(states, actions, rewards[:, :1])
+    with pytest.raises(ValueError, match="mask must be a bool array of shape"):
+        Trajectories(states, actions, rewards, np.ones((2, 2)))
+    with pytest.raises(ValueError, match="actions must be an integer array"):
+        Trajectories(states, actions.astype(float), rewards)
+    with pytest.raises(ValueError, match="states must hold indices >= 0"):
+        Trajectories(-np.ones((2, 3), int), actions, rewards)
+    with pytest.raises(ValueError, match="indices of shapes .* or vectors"):
+        Trajectories(np.zeros((2, 3, 1)), actions, rewards)
+    with pytest.raises(ValueError, match="rewards must be finite"):
+        Trajectories(states, actions, [[0.0, np.nan], [0.0, 0.0]])
+
+
+def test_trajectories_hold_indices_or_vectors_and_default_to_every_step_taken():
+    indexed = Trajectories(np.zeros((2, 3), np.uint8), np.zeros((2, 2), np.uint8), np.array([[1, 2], [3, 4]], np.int8))
+    assert indexed.indexed and (indexed.n, indexed.horizon) == (2, 1)
+    assert indexed.states.dtype == np.uint8 and indexed.rewards.dtype == np.float64
+    assert indexed.mask.dtype == bool and indexed.mask.all()
+    vectors = Trajectories(np.zeros((2, 4, 3)), np.zeros((2, 3, 1)), np.zeros((2, 3)))
+    assert not vectors.indexed and (vectors.n, vectors.horizon) == (2, 2)
+
+
+def test_from_steps_repeats_the_last_state_as_s_H_plus_1():
+    traj = Trajectories.from_steps([[0, 1, 2], [2, 2, 0]], [[1, 0, 1], [0, 0, 1]], np.ones((2, 3)))
+    np.testing.assert_array_equal(traj.states, [[0, 1, 2, 2], [2, 2, 0, 0]])
+    vectors = Trajectories.from_steps(np.arange(6.0).reshape(1, 3, 2), np.zeros((1, 3, 1)), np.zeros((1, 3)))
+    np.testing.assert_array_equal(vectors.states[0, -1], [4.0, 5.0])
+    with pytest.raises(ValueError, match="states must have shape \\(n, H \\+ 1\\)"):
+        Trajectories.from_steps(np.zeros(3, int), np.zeros((1, 3), int), np.zeros((1, 3)))
+
+
+def test_from_steps_gives_the_gradient_of_the_same_trajectories_sampled():
+    """A sampled batch rebuilt from its steps alone has the same REINFORCE estimate (s_(H+1) is never read)."""
+    mdp = gridworld(0.2, size=3)
+    policy, theta = SoftmaxPolicy(9, 4), np.random.default_rng(0).standard_normal((9, 4))
+    traj = sample_trajectories(mdp, policy, theta, 4, 50, np.random.default_rng(1))
+    rebuilt = Trajectories.from_steps(traj.states[:, :-1], traj.actions, traj.rewards, traj.mask)
+    np.testing.assert_array_equal(
+        reinforce_gradient(rebuilt, policy, theta, mdp.gamma), reinforce_gradient(traj, policy, theta, mdp.gamma)
+    )
