@@ -27,4 +27,8 @@ parts:
       - file: api/gradients
       - file: api/training
       - file: api/dp
+      - file: api/policy_evaluation
+      - file: api/lq
+      - file: api/pendulum_grid
+      - file: api/evidence
       - file: api/plotting

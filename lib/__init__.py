@@ -10,13 +10,30 @@ algorithms live only in this package. Its modules:
 * :mod:`lib.gradients`: the exact policy gradient and the REINFORCE estimators;
 * :mod:`lib.training`: the REINFORCE loop and rollouts of Gymnasium-style simulators;
 * :mod:`lib.dp`: backward recursion, value iteration, LQR;
+* :mod:`lib.policy_evaluation`: exact and sampled costs of fixed, time-varying policy tables;
+* :mod:`lib.lq`: the exact expected cost of a linear feedback on a noisy linear system;
+* :mod:`lib.pendulum_grid`: the noisy pendulum discretized on a grid, for dynamic programming;
+* :mod:`lib.evidence`: the chapters' checks: check/show, finite differences, chi-square and binomial tests;
 * :mod:`lib.plotting`: the book's figure style.
 
 The most used names are importable from the package itself (``lib.expected_return`` is
 :func:`lib.mdp.expected_return`).
 """
 
-from . import dp, gradients, grid, mdp, pendulum, plotting, policies, training
+from . import (
+    dp,
+    evidence,
+    gradients,
+    grid,
+    lq,
+    mdp,
+    pendulum,
+    pendulum_grid,
+    plotting,
+    policies,
+    policy_evaluation,
+    training,
+)
 from .dp import backward_recursion, lqr, value_iteration
 from .gradients import discounted_return, exact_policy_gradient, reinforce_gradient, reward_to_go
 from .grid import gridworld
@@ -36,6 +53,7 @@ from .training import reinforce, rollout
 
 __all__ = [
     "dp", "gradients", "grid", "mdp", "pendulum", "plotting", "policies", "training",
+    "evidence", "lq", "pendulum_grid", "policy_evaluation",
     "FiniteMDP", "Trajectories", "sample_trajectories", "trajectory_probability",
     "expected_return", "policy_values", "state_distributions", "discounted_values", "discounted_visits",
     "DirectPolicy", "SoftmaxPolicy", "NeuralSoftmaxPolicy", "GaussianPolicy",
