@@ -14,7 +14,7 @@ book's build). The numerical tools the checks use live here too:
   the integers :math:`[k_{lo}, k_{hi}]` with :math:`\Pr(X < k_{lo}) \le \alpha/2` and
   :math:`\Pr(X > k_{hi}) \le \alpha/2`, from the exact probability mass function.
 
-Not to be confused with :func:`lib.grading.check`, the students' feedback on exercises.
+Not to be confused with ``lib.grading.check``, the students' feedback on exercises.
 """
 
 from __future__ import annotations
