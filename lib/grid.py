@@ -19,9 +19,10 @@ and :math:`p = 0` is the deterministic grid.
 Goal and rewards. The goal cell (the bottom-right corner by default) is absorbing:
 every action keeps the agent there with reward 0. Elsewhere the reward is the
 probability of entering the goal, :math:`r(s, a) = P(\text{goal} \mid s, a)`, i.e. the
-expected value of a reward of 1 for arriving. The return of a trajectory is then
-:math:`\gamma^{T-1}` if it first enters the goal with the move made at time
-:math:`T - 1`, so maximizing :math:`J` means reaching the goal quickly. The start
+expected value of a reward of 1 for arriving. If :math:`T` is the time of the action
+with which a trajectory first enters the goal (so that :math:`s_{T+1}` is the goal), its
+expected return is :math:`\gamma^T`, and :math:`J = \mathbb E[\gamma^T]`, so maximizing
+:math:`J` means reaching the goal quickly. The start
 distribution :math:`\rho` is a point mass on the start cell (the top-left corner by
 default).
 """
