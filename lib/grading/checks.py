@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import copy
 
-from .codec import decode, encode
-from .compare import compare_value, summarize
+from .codec import encode
+from .compare import compare_answer, summarize
 
 __all__ = ["check"]
 
@@ -22,6 +22,36 @@ __all__ = ["check"]
 def _call_text(target: str, args: tuple, kwargs: dict) -> str:
     parts = [summarize(a, 60) for a in args] + [f"{k}={summarize(v, 60)}" for k, v in kwargs.items()]
     return f"{target}({', '.join(parts)})"
+
+
+_FAILURES: dict[tuple[str, str], int] = {}
+"""Failed checks per (question, case) in this kernel: later failures get later hints."""
+
+
+def _hint(question, case) -> list[str]:
+    key = (question.id, case.name)
+    _FAILURES[key] = _FAILURES.get(key, 0) + 1
+    text = case.hint_for(_FAILURES[key])
+    return [f"      hint: {text}"] if text else []
+
+
+def _encoded(question, value):
+    if question.answer == "symbolic":
+        from .symtree import encode as encode_tree
+
+        return encode_tree(value)
+    return encode(value)
+
+
+def _shown(question, value):
+    if question.answer == "symbolic":
+        try:
+            from .symbolic import from_tree
+
+            return str(from_tree(value, question.symbols))[:300]
+        except ValueError:
+            return "(an expression that cannot be graded)"
+    return summarize(value)
 
 
 def _run_case(question, case, obj) -> tuple[bool, list[str]]:
@@ -34,29 +64,41 @@ def _run_case(question, case, obj) -> tuple[bool, list[str]]:
             args, kwargs = copy.deepcopy(case.args), copy.deepcopy(dict(case.kwargs))
             call = _call_text(question.target, args, kwargs)
             value = obj(*args, **kwargs)
-        actual = decode(encode(value))
+        data = _encoded(question, value)
     except KeyboardInterrupt:
         raise
     except NotImplementedError:
         return False, [f"  ✗ {case.name}: not written yet (raise NotImplementedError() is still there)"]
     except BaseException as exc:  # noqa: BLE001 - feedback must not stop on SystemExit either
         lines.append(f"  ✗ {case.name}: {call} raised {type(exc).__name__}: {exc}")
-        if case.hint:
-            lines.append(f"      hint: {case.hint}")
-        return False, lines
-    expected = case.reference()
-    ok, why = compare_value(actual, expected, case.atol, case.rtol, case.unordered_rows)
+        return False, lines + _hint(question, case)
+    ok, why, actual = compare_answer(question, case, data, instant=True)
     if ok:
         return True, [f"  ✓ {case.name}"]
-    lines += [
-        f"  ✗ {case.name}: {call}",
-        f"      expected: {summarize(expected)}",
-        f"      actual:   {summarize(actual)}",
-        f"      why:      {why}",
-    ]
-    if case.hint:
-        lines.append(f"      hint: {case.hint}")
-    return False, lines
+    lines.append(f"  ✗ {case.name}: {call}")
+    if question.answer == "numeric":
+        lines += [f"      expected: {summarize(case.reference())}",
+                  f"      actual:   {summarize(actual)}"]
+    else:
+        lines.append(f"      yours:    {_shown(question, actual)}")
+    lines.append(f"      why:      {why}")
+    return False, lines + _hint(question, case)
+
+
+def _check_choice(question, obj) -> None:
+    """A choice is checked for its form only: telling right from wrong would give it away."""
+    value = obj
+
+    def norm(text: str) -> str:
+        return " ".join(text.split()).casefold()
+
+    print(f"{question.id} · {question.title}")
+    if not isinstance(value, str) or norm(value) not in {norm(o) for o in question.options}:
+        print(f"FAILED: {question.target} must be one of {list(question.options)}, "
+              f"not {summarize(value, 80)}")
+        return
+    print(f"{value!r} is one of the options; whether it is the right one is decided when "
+          "you hand in.")
 
 
 def check(qid: str, obj=None) -> None:
@@ -85,6 +127,9 @@ def check(qid: str, obj=None) -> None:
     if question.kind == "function" and not callable(obj):
         print(f"{qid} · {question.title}: expected the function {question.target}, "
               f"got {summarize(obj, 80)}. Pass the function itself, without calling it.")
+        return None
+    if question.answer == "choice":
+        _check_choice(question, obj)
         return None
     passed, lines = 0, []
     for case in question.public:

@@ -98,8 +98,51 @@ def cmd_student(args) -> int:
     return 0
 
 
+def _write_trials(notebooks, exercises, folder: Path):
+    """Write every other answer of each exercise (:mod:`lib.grading.variants`)."""
+    import re
+
+    import nbformat
+
+    from .variants import trials
+
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for path in notebooks:
+        nb = nbformat.read(path, as_version=4)
+        exercise = exercises.get(nb.metadata.get("grading", {}).get("exercise"))
+        if exercise is None:
+            continue
+        for trial in trials(nb, exercise):
+            slug = re.sub(r"[^a-z0-9]+", "-", trial.label)
+            out = folder / f"{path.stem}__{slug}.ipynb"
+            nbformat.write(trial.notebook, out)
+            written.append((out, path, trial))
+    return written
+
+
+def _trial_problems(results, written) -> tuple[list[str], list[str]]:
+    problems, lines = [], []
+    for r, (_, src, trial) in zip(results, written, strict=True):
+        scores = {q.id: q for q in r.questions}
+        for qid, want in trial.expect.items():
+            q = scores.get(qid)
+            got = f"{q.score:g}/{q.max_score:g}" if q else "not graded"
+            ok = q is not None and ((q.score == q.max_score) if want == "full"
+                                    else (q.score < q.max_score))
+            lines.append(f"  {'ok ' if ok else 'BAD'} {qid:<5} {trial.label:<16} {got:>7}  "
+                         f"{trial.detail[qid]}")
+            if not ok:
+                why = "; ".join(f"{c.name}: {c.message}" for c in (q.cases if q else [])
+                                if not c.passed)[:400]
+                problems.append(f"{src.name}, {qid}, {trial.label} ({trial.detail[qid]}): {got}, "
+                                f"expected {'full marks' if want == 'full' else 'less than full'}"
+                                + (f" [{why}]" if why else ""))
+    return problems, lines
+
+
 def cmd_validate(args) -> int:
-    """Every solution notebook scores full marks; every student version scores zero."""
+    """Solutions score full marks, student versions zero, wrong answers less, right ones full."""
     from .student import write_student_versions
 
     notebooks = _exercise_notebooks(args.notebooks)
@@ -109,8 +152,13 @@ def cmd_validate(args) -> int:
     problems = _check_metadata(notebooks, exercises)
     with tempfile.TemporaryDirectory(prefix="socrl-validate-") as tmp:
         students = write_student_versions(notebooks, Path(tmp) / "student")
-        results, code = _grade(args, notebooks + students, Path(tmp) / "grades")
+        written = _write_trials(notebooks, exercises, Path(tmp) / "trials")
+        results, code = _grade(args, notebooks + students + [w[0] for w in written],
+                               Path(tmp) / "grades")
     n = len(notebooks)
+    trial_problems, trial_lines = _trial_problems(results[2 * n:], written)
+    problems += trial_problems
+    results = results[: 2 * n]
     for r in results[:n]:
         if r.status != "ok" or r.total != r.maximum or r.maximum == 0:
             problems.append(f"solution {r.file}: {r.total}/{r.maximum}, {r.status} {r.messages}")
@@ -122,10 +170,15 @@ def cmd_validate(args) -> int:
             problems.append(f"student version of {src.name} still holds a solution")
     for r in results:
         print(f"  {r.total:g} / {r.maximum:g}  {r.status:<12} {Path(r.file).parent.name}/{Path(r.file).name}")
+    print("other answers (each must score full marks, or less for a wrong one):")
+    print("\n".join(trial_lines))
     if problems:
         print("validate FAILED:\n  " + "\n  ".join(problems))
         return 1
-    print(f"validate passed: {n} solution notebooks score full marks, their student versions 0")
+    wrong = sum(t.expect[q] == "less" for _, _, t in written for q in t.expect)
+    print(f"validate passed: {n} solution notebooks score full marks, their student versions 0, "
+          f"{len(trial_lines) - wrong} other correct answers full marks, {wrong} wrong answers "
+          "less than full marks")
     return code
 
 

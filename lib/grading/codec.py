@@ -230,13 +230,15 @@ def encode_input(value):
     return encode(value)
 
 
-def run_question(namespace: dict, request: str) -> dict:
+def run_question(namespace: dict, request: str, encoders: dict | None = None) -> dict:
     """Call a student's function on the grader's inputs and return the encoded answers.
 
     Runs in the student's kernel. ``request`` is a JSON string with ``qid``,
-    ``target``, ``kind`` (``"function"`` or ``"value"``) and ``cases`` (each with
-    ``args`` and ``kwargs``). Each case gets fresh copies of its inputs. An exception
-    in one case is recorded as that case's error and the next case runs.
+    ``target``, ``kind`` (``"function"`` or ``"value"``), optionally ``encoding``
+    (a key of ``encoders``, such as ``"symbolic"``; :func:`encode` otherwise) and
+    ``cases`` (each with ``args`` and ``kwargs``). Each case gets fresh copies of
+    its inputs. An exception in one case is recorded as that case's error and the
+    next case runs.
 
     Returns
     -------
@@ -244,6 +246,7 @@ def run_question(namespace: dict, request: str) -> dict:
         ``{"qid": ..., "results": [{"ok": data} | {"error": text}, ...]}``.
     """
     req = json.loads(request)
+    encoder = (encoders or {}).get(req.get("encoding"), encode)
     results = []
     target = namespace.get(req["target"], None)
     for case in req["cases"]:
@@ -260,7 +263,7 @@ def run_question(namespace: dict, request: str) -> dict:
                 args = decode_input(case["args"])
                 kwargs = decode_input(case["kwargs"])
                 value = target(*args, **kwargs)
-            results.append({"ok": encode(value)})
+            results.append({"ok": encoder(value)})
         except KeyboardInterrupt:
             raise
         except BaseException as exc:  # noqa: BLE001 - SystemExit from student code included

@@ -5,8 +5,12 @@ A case passes when the answer has the reference's shape and, entrywise,
 .. math:: |x - x^{\mathrm{ref}}| \le \mathrm{atol} + \mathrm{rtol}\,|x^{\mathrm{ref}}|,
 
 with NaN never equal to anything. Tuples are compared component by component.
-The student-side :func:`lib.grading.check` uses the same functions, so what a
-student sees while working is what the grader will decide.
+That is a ``"numeric"`` answer; a ``"symbolic"`` one is a data tree decided by
+:func:`lib.grading.symbolic.compare`, and a ``"choice"`` one a string equal to the
+reference option (:func:`compare_answer`). The student-side
+:func:`lib.grading.check` uses the same functions, so what a student sees while
+working is what the grader will decide (for symbolic answers ``check`` stops after
+the spot checks, which decide every answer they find wrong).
 """
 
 from __future__ import annotations
@@ -18,8 +22,8 @@ import numpy as np
 from .codec import _Opaque, decode
 from .spec import Case, Question
 
-__all__ = ["CaseResult", "QuestionResult", "compare_value", "score_case", "score_question",
-           "summarize"]
+__all__ = ["CaseResult", "QuestionResult", "compare_value", "compare_answer", "score_case",
+           "score_question", "summarize"]
 
 
 @dataclass
@@ -136,11 +140,61 @@ def compare_value(
     return False, f"{what} differs from the reference by up to {worst:.3g} (atol={atol:g}, rtol={rtol:g})"
 
 
+def _normalized(text: str) -> str:
+    return " ".join(text.split()).casefold()
+
+
+def compare_choice(actual, expected: str, options) -> tuple[bool, str]:
+    """A choice answer: one of ``options`` (case and spacing ignored), equal to ``expected``."""
+    if not isinstance(actual, str):
+        return False, f"the answer must be one of the options {list(options)}, as a string"
+    chosen = [o for o in options if _normalized(o) == _normalized(actual)]
+    if not chosen:
+        return False, f"{actual[:80]!r} is not one of the options {list(options)}"
+    if chosen[0] != expected:
+        return False, f"{chosen[0]!r} is not the right option"
+    return True, ""
+
+
+def compare_answer(question: Question, case: Case, data, *, instant: bool = False):
+    """Compare the kernel's raw answer data with the case's reference, by the question's kind.
+
+    Parameters
+    ----------
+    question : Question
+    case : Case
+    data : object
+        The JSON data the harness published for this case (``outcome["ok"]``).
+    instant : bool
+        For symbolic answers, stop after the spot checks (the student's ``check``).
+
+    Returns
+    -------
+    passed : bool
+    message : str
+    actual : object
+        The decoded answer (the tree itself for a symbolic answer).
+    """
+    if question.answer == "symbolic":
+        from .symbolic import compare
+
+        verdict = compare(data, case.reference(), question.symbols, rtol=case.rtol or 1e-8,
+                          use_simplify=not instant)
+        return verdict.equivalent, ("" if verdict.equivalent else verdict.message), data
+    actual = decode(data)
+    if question.answer == "choice":
+        ok, msg = compare_choice(actual, case.reference(), question.options)
+        return ok, msg, actual
+    ok, msg = compare_value(actual, case.reference(), case.atol, case.rtol, case.unordered_rows)
+    return ok, msg, actual
+
+
 def score_case(case: Case, outcome: dict, points: float | None = None,
-               public: bool = False) -> CaseResult:
+               public: bool = False, question: Question | None = None) -> CaseResult:
     """Score one case from the kernel's raw outcome ``{"ok": data}`` or ``{"error": text}``.
 
     ``points`` is the credit for passing (``case.points`` by default; 0 for a public case).
+    ``question`` gives the kind of answer (numeric when ``None``).
     """
     points = float(case.points if points is None else points)
 
@@ -155,10 +209,14 @@ def score_case(case: Case, outcome: dict, points: float | None = None,
     if "ok" not in outcome:
         return failed("malformed answer")
     try:
-        actual = decode(outcome["ok"])
+        if question is None:
+            actual = decode(outcome["ok"])
+            ok, msg = compare_value(actual, case.reference(), case.atol, case.rtol,
+                                    case.unordered_rows)
+        else:
+            ok, msg, actual = compare_answer(question, case, outcome["ok"])
     except (ValueError, TypeError, RecursionError) as exc:
         return failed(f"unreadable answer: {exc}")
-    ok, msg = compare_value(actual, case.reference(), case.atol, case.rtol, case.unordered_rows)
     return CaseResult(case.name, points if ok else 0.0, points, ok, msg, actual, public)
 
 
@@ -186,7 +244,7 @@ def score_question(question: Question, payload: object, failure: str | None = No
         ]
         return result
     result.cases = [
-        score_case(c, o, question.case_points(i), question.is_public(i))
+        score_case(c, o, question.case_points(i), question.is_public(i), question)
         for i, (c, o) in enumerate(zip(question.cases, payload["results"], strict=True))
     ]
     return result

@@ -41,7 +41,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import codec
+from . import codec, symtree
 from .compare import QuestionResult, score_question
 from .spec import Exercise
 
@@ -66,6 +66,7 @@ MAX_STREAM_CHARS = 20_000
 MAX_DISPLAYS = 20
 INTERRUPT_GRACE = 3.0
 _CODEC_SOURCE = inspect.getsource(codec)
+_SYMTREE_SOURCE = inspect.getsource(symtree)
 _PREAMBLE = "get_ipython().ask_exit = lambda: None\n"
 """Run before the student's cells: ``exit()`` and ``quit()`` then leave the kernel running."""
 
@@ -260,8 +261,11 @@ def _harness_code(request: str, nonce: str) -> str:
         "def _socrl_grading_harness():\n"
         "    namespace = {'__name__': '_socrl_codec'}\n"
         f"    exec({_CODEC_SOURCE!r}, namespace)\n"
+        "    trees = {'__name__': '_socrl_symtree'}\n"
+        f"    exec({_SYMTREE_SOURCE!r}, trees)\n"
         "    from IPython.display import display\n"
-        f"    answers = namespace['run_question'](get_ipython().user_ns, {request!r})\n"
+        f"    answers = namespace['run_question'](get_ipython().user_ns, {request!r},\n"
+        "                                        {'symbolic': trees['encode']})\n"
         f"    answers['nonce'] = {nonce!r}\n"
         f"    display({{{codec.MIME!r}: answers}}, raw=True)\n"
         "try:\n"
@@ -276,9 +280,9 @@ def _request(question) -> str:
         {"args": codec.encode_input(list(c.args)), "kwargs": codec.encode_input(dict(c.kwargs))}
         for c in question.cases
     ]
-    return json.dumps(
-        {"qid": question.id, "target": question.target, "kind": question.kind, "cases": cases}
-    )
+    encoding = "symbolic" if question.answer == "symbolic" else "data"
+    return json.dumps({"qid": question.id, "target": question.target, "kind": question.kind,
+                       "encoding": encoding, "cases": cases})
 
 
 def _read_notebook(data: bytes, result: SubmissionResult):

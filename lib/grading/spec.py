@@ -24,7 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Case", "Question", "Exercise", "QUESTIONS", "load_exercises", "load_exercise_file"]
+__all__ = ["Case", "Question", "Exercise", "Variant", "ANSWERS", "QUESTIONS", "load_exercises",
+           "load_exercise_file"]
+
+ANSWERS = ("numeric", "symbolic", "choice")
+"""The kinds of answer a question takes (:attr:`Question.answer`)."""
 
 QUESTIONS = Path(__file__).resolve().parent / "questions"
 """The folder of the book's question definitions, one file per exercise notebook."""
@@ -53,8 +57,10 @@ class Case:
         Credit for passing this case.
     unordered_rows : bool
         Compare the rows of 2-d answers as a set (sorted lexicographically first).
-    hint : str
-        Shown when the case fails.
+    hint : str or tuple of str
+        Shown when the case fails. A tuple escalates: the first failed check
+        shows the first hint (the idea), later ones the next (the step); the
+        last one is repeated. A hint never states the answer.
     """
 
     name: str
@@ -65,9 +71,12 @@ class Case:
     kwargs: Mapping[str, Any] = field(default_factory=dict)
     points: float = 1.0
     unordered_rows: bool = False
-    hint: str = ""
+    hint: str | tuple[str, ...] = ""
 
     def __post_init__(self):
+        hints = self.hint if isinstance(self.hint, tuple) else (self.hint,)
+        if not all(isinstance(h, str) for h in hints):
+            raise TypeError(f"hint of case {self.name!r} must be a str or a tuple of str")
         for tol, label in ((self.atol, "atol"), (self.rtol, "rtol")):
             if not isinstance(tol, int | float) or not math.isfinite(tol) or tol < 0:
                 raise ValueError(f"{label} of case {self.name!r} must be a finite number >= 0")
@@ -76,12 +85,42 @@ class Case:
         if not isinstance(self.args, tuple):
             raise TypeError(f"args of case {self.name!r} must be a tuple")
 
+    def hint_for(self, failures: int) -> str:
+        """The hint to show after ``failures`` failed checks (1 for the first)."""
+        hints = self.hint if isinstance(self.hint, tuple) else (self.hint,)
+        return hints[min(max(failures, 1), len(hints)) - 1] if hints else ""
+
     def reference(self):
         """Return the reference answer, computing it on first use."""
         cache = self.__dict__.setdefault("_cache", {})
         if "value" not in cache:
             cache["value"] = self.expected() if callable(self.expected) else self.expected
         return cache["value"]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Another answer to a question, kept with its definition and tried by ``validate``.
+
+    Parameters
+    ----------
+    name : str
+        What the answer does ("σ in place of σ²", "log-sum-exp instead of the max shift").
+    source : str
+        Python source that replaces the question's solution cell: it must define
+        the question's target, as a student's cell would.
+    """
+
+    name: str
+    source: str
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError("a variant needs a name")
+        try:
+            compile(self.source, f"<variant {self.name}>", "exec")
+        except (SyntaxError, TypeError, ValueError) as exc:
+            raise ValueError(f"variant {self.name!r} is not valid Python: {exc}") from exc
 
 
 @dataclass(frozen=True)
@@ -104,6 +143,22 @@ class Question:
     kind : {"function", "value"}
         ``"function"``: call ``target(*args, **kwargs)`` for each case;
         ``"value"``: compare the variable ``target`` itself.
+    answer : {"numeric", "symbolic", "choice"}
+        How an answer is compared with a case's reference, in the grader's process:
+        ``"numeric"``: numbers and arrays within ``atol`` and ``rtol``
+        (:func:`lib.grading.compare.compare_value`); ``"symbolic"``: a SymPy
+        expression, matrix or tuple, equivalent to the reference
+        (:mod:`lib.grading.symbolic`; ``rtol`` is the spot checks' tolerance);
+        ``"choice"``: one of ``options``, equal to the reference option.
+    symbols : mapping
+        For ``answer="symbolic"``: the symbols the answer may use, with their
+        assumptions and domain, e.g. ``{"sigma": {"positive": True}}``.
+    options : tuple of str
+        For ``answer="choice"``: the options, as the student must write them.
+    wrong : tuple of Variant
+        Plausible wrong answers; ``validate`` shows each scores less than full marks.
+    right : tuple of Variant
+        Correct answers computed differently; ``validate`` shows each scores full marks.
     """
 
     id: str
@@ -112,6 +167,11 @@ class Question:
     hidden: tuple[Case, ...]
     public: tuple[Case, ...] = ()
     kind: str = "function"
+    answer: str = "numeric"
+    symbols: Mapping[str, Any] = field(default_factory=dict)
+    options: tuple[str, ...] = ()
+    wrong: tuple[Variant, ...] = ()
+    right: tuple[Variant, ...] = ()
 
     def __post_init__(self):
         if not _ID.match(self.id):
@@ -125,6 +185,24 @@ class Question:
         for group in (self.hidden, self.public):
             if not isinstance(group, tuple) or not all(isinstance(c, Case) for c in group):
                 raise TypeError(f"the cases of question {self.id} must be tuples of Case")
+        for group in (self.wrong, self.right):
+            if not isinstance(group, tuple) or not all(isinstance(v, Variant) for v in group):
+                raise TypeError(f"wrong and right of question {self.id} must be tuples of Variant")
+        if self.answer not in ANSWERS:
+            raise ValueError(f"question {self.id}: answer must be one of {ANSWERS}, got {self.answer!r}")
+        if self.answer == "symbolic":
+            from .symbolic import declare
+
+            if not self.symbols:
+                raise ValueError(f"question {self.id}: a symbolic answer needs its symbols")
+            object.__setattr__(self, "symbols", declare(self.symbols))
+        if self.answer == "choice":
+            if len(self.options) < 2 or not all(isinstance(o, str) and o for o in self.options):
+                raise ValueError(f"question {self.id}: a choice needs at least two options (str)")
+            for c in self.cases:
+                if not callable(c.expected) and c.expected not in self.options:
+                    raise ValueError(f"question {self.id}, case {c.name!r}: the reference "
+                                     f"{c.expected!r} is not one of the options")
 
     @property
     def cases(self) -> tuple[Case, ...]:

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from lib.grading.spec import Case, Exercise, Question, lazy
+from lib.grading.spec import Case, Exercise, Question, Variant, lazy
 from lib.pendulum import euler_step, step_distribution
 
 _S = np.array([[0.7, -1.2], [-2.5, 0.4], [np.pi - 0.1, 2.0]])
@@ -15,50 +15,113 @@ def _equilibria(lo, hi):
 
 _s3, _sig3 = np.array([0.3, 0.1]), np.array([0.01, 0.05])
 
+_WRONG_Q1_SEMI_IMPLICIT = """
+def euler_step(s, delta, m=1.0, g=9.81):
+    s = np.asarray(s, dtype=float)
+    s1 = s[..., 0] + delta * s[..., 1]
+    return np.stack([s1, s[..., 1] + delta * m * g * np.sin(s1)], axis=-1)
+"""
+_WRONG_Q1_SIGN = """
+def euler_step(s, delta, m=1.0, g=9.81):
+    s = np.asarray(s, dtype=float)
+    s1, s2 = s[..., 0], s[..., 1]
+    return np.stack([s1 + delta * s2, s2 - delta * m * g * np.sin(s1)], axis=-1)
+"""
+_RIGHT_Q1 = """
+def euler_step(s, delta, m=1.0, g=9.81):
+    s = np.array(s, dtype=float)
+    out = np.empty_like(s)
+    out[..., 1] = s[..., 1] + delta * m * g * np.sin(s[..., 0])
+    out[..., 0] = s[..., 0] + delta * s[..., 1]
+    return out
+"""
+_WRONG_Q2_FIXED = """
+def equilibria(delta, m, g, lo, hi):
+    return np.array([[a, 0.0] for a in (0.0, np.pi) if lo <= a <= hi]).reshape(-1, 2)
+"""
+_WRONG_Q2_FROM_LO = """
+def equilibria(delta, m, g, lo, hi):
+    angles = np.arange(lo, hi + 1e-12, np.pi)
+    return np.stack([angles, np.zeros_like(angles)], axis=1)
+"""
+_RIGHT_Q2 = """
+def equilibria(delta, m, g, lo, hi):
+    k = np.arange(np.ceil(lo / np.pi), np.floor(hi / np.pi) + 1)
+    return np.column_stack([k * np.pi, np.zeros(len(k))])
+"""
+_WRONG_Q3_SIGMA = """
+def step_mean_cov(s, delta, sigma, m=1.0, g=9.81):
+    return euler_step(s, delta, m, g), np.diag(np.asarray(sigma, dtype=float))
+"""
+_WRONG_Q3_MEAN = """
+def step_mean_cov(s, delta, sigma, m=1.0, g=9.81):
+    return np.asarray(s, dtype=float), np.diag(np.asarray(sigma, dtype=float) ** 2)
+"""
+_RIGHT_Q3 = """
+def step_mean_cov(s, delta, sigma, m=1.0, g=9.81):
+    sigma = np.asarray(sigma, dtype=float)
+    return euler_step(s, delta, m, g), np.outer(sigma, sigma) * np.eye(2)
+"""
+
 EXERCISE = Exercise("01_pendulum_exercises", (
     Question("q1", "euler_step", "Euler step of the pendulum", public=(
-        Case("upright at rest stays put", expected=np.zeros(2), atol=1e-12, rtol=0,
+        Case("upright at rest stays put", expected=np.zeros(2), atol=1e-6, rtol=1e-5,
              args=(np.zeros(2), 0.1), hint="s = (0, 0) is an equilibrium: f(s) = s."),
         Case("tilted and moving", expected=lazy(euler_step, np.array([0.2, -0.5]), 0.05),
-             atol=1e-10, rtol=1e-8, args=(np.array([0.2, -0.5]), 0.05),
+             atol=1e-6, rtol=1e-5, args=(np.array([0.2, -0.5]), 0.05),
              hint="s1 + δ s2 and s2 + δ m g sin(s1), with the old state on the right."),
         Case("batch of states, m = 2", expected=lazy(euler_step, np.array([[0.1, 0.0], [3.0, 1.0]]),
                                                    0.1, 2.0),
-             atol=1e-10, rtol=1e-8, args=(np.array([[0.1, 0.0], [3.0, 1.0]]), 0.1, 2.0),
+             atol=1e-6, rtol=1e-5, args=(np.array([[0.1, 0.0], [3.0, 1.0]]), 0.1, 2.0),
              hint="Index the last axis (s[..., 0], s[..., 1]) so that a batch works too."),
     ), hidden=(
         Case("one state, default m and g", expected=lazy(euler_step, _S[0], 0.02),
-             atol=1e-10, rtol=1e-9, args=(_S[0], 0.02)),
+             atol=1e-6, rtol=1e-5, args=(_S[0], 0.02)),
         Case("one state, m = 0.5, g = 3.7", expected=lazy(euler_step, _S[1], 0.1, 0.5, 3.7),
-             atol=1e-10, rtol=1e-9, args=(_S[1], 0.1, 0.5, 3.7)),
+             atol=1e-6, rtol=1e-5, args=(_S[1], 0.1, 0.5, 3.7)),
         Case("batch of three states", expected=lazy(euler_step, _S, 0.05, 1.5),
-             atol=1e-10, rtol=1e-9, args=(_S, 0.05, 1.5)),
+             atol=1e-6, rtol=1e-5, args=(_S, 0.05, 1.5)),
+    ), wrong=(
+        Variant("the new angle in the velocity update", _WRONG_Q1_SEMI_IMPLICIT),
+        Variant("a sign error in the gravity term", _WRONG_Q1_SIGN),
+    ), right=(
+        Variant("components written into an empty array", _RIGHT_Q1),
     )),
     Question("q2", "equilibria", "Equilibria of the Euler map with sympy", public=(
-        Case("angles in [-1, 4]", expected=np.array([[0.0, 0.0], [np.pi, 0.0]]), atol=1e-9, rtol=0,
+        Case("angles in [-1, 4]", expected=np.array([[0.0, 0.0], [np.pi, 0.0]]), atol=1e-6, rtol=1e-6,
              args=(0.1, 1.0, 9.81, -1.0, 4.0), unordered_rows=True,
              hint="Solve f(s) = s: s2 = 0 and sin(s1) = 0 on the interval."),
-        Case("angles in [-4, 1], m = 2", expected=np.array([[-np.pi, 0.0], [0.0, 0.0]]), atol=1e-9,
-             rtol=0, args=(0.05, 2.0, 9.81, -4.0, 1.0), unordered_rows=True,
+        Case("angles in [-4, 1], m = 2", expected=np.array([[-np.pi, 0.0], [0.0, 0.0]]), atol=1e-6,
+             rtol=1e-6, args=(0.05, 2.0, 9.81, -4.0, 1.0), unordered_rows=True,
              hint="Return an array of shape (n, 2), one row (s1, s2) per equilibrium."),
     ), hidden=(
-        Case("five equilibria in [-7, 7]", expected=_equilibria(-7.0, 7.0), atol=1e-9, rtol=0,
+        Case("five equilibria in [-7, 7]", expected=_equilibria(-7.0, 7.0), atol=1e-6, rtol=1e-6,
              args=(0.02, 1.0, 9.81, -7.0, 7.0), unordered_rows=True),
-        Case("one equilibrium in [0.5, 4]", expected=_equilibria(0.5, 4.0), atol=1e-9, rtol=0,
+        Case("one equilibrium in [0.5, 4]", expected=_equilibria(0.5, 4.0), atol=1e-6, rtol=1e-6,
              args=(0.3, 0.2, 9.81, 0.5, 4.0), unordered_rows=True),
+    ), wrong=(
+        Variant("only 0 and pi, whatever the interval", _WRONG_Q2_FIXED),
+        Variant("multiples of pi counted from lo", _WRONG_Q2_FROM_LO),
+    ), right=(
+        Variant("the multiples of pi in the interval, without sympy", _RIGHT_Q2),
     )),
     Question("q3", "step_mean_cov", "Mean and covariance of the noisy step", public=(
-        Case("sigma = (0.01, 0.05)", expected=lazy(step_distribution, _s3, 0.1, _sig3), atol=1e-12,
-             rtol=1e-8, args=(_s3, 0.1, _sig3),
+        Case("sigma = (0.01, 0.05)", expected=lazy(step_distribution, _s3, 0.1, _sig3), atol=1e-8,
+             rtol=1e-5, args=(_s3, 0.1, _sig3),
              hint="The covariance holds variances: diag(σ1², σ2²), not diag(σ1, σ2)."),
-        Case("no noise", expected=lazy(step_distribution, _s3, 0.1, np.zeros(2)), atol=1e-12,
-             rtol=1e-8, args=(_s3, 0.1, np.zeros(2)),
+        Case("no noise", expected=lazy(step_distribution, _s3, 0.1, np.zeros(2)), atol=1e-8,
+             rtol=1e-5, args=(_s3, 0.1, np.zeros(2)),
              hint="Return a tuple (mean, cov) with shapes (2,) and (2, 2)."),
     ), hidden=(
         Case("sigma = (0.2, 0.03)", expected=lazy(step_distribution, _S[0], 0.05, [0.2, 0.03]),
-             atol=1e-12, rtol=1e-9, args=(_S[0], 0.05, np.array([0.2, 0.03]))),
+             atol=1e-8, rtol=1e-5, args=(_S[0], 0.05, np.array([0.2, 0.03]))),
         Case("sigma = (0.5, 1.5), m = 2, g = 1", expected=lazy(
             step_distribution, _S[2], 0.1, [0.5, 1.5], 2.0, 1.0),
-            atol=1e-12, rtol=1e-9, args=(_S[2], 0.1, np.array([0.5, 1.5]), 2.0, 1.0)),
+            atol=1e-8, rtol=1e-5, args=(_S[2], 0.1, np.array([0.5, 1.5]), 2.0, 1.0)),
+    ), wrong=(
+        Variant("sigma in place of sigma squared", _WRONG_Q3_SIGMA),
+        Variant("the mean left at the current state", _WRONG_Q3_MEAN),
+    ), right=(
+        Variant("the covariance as sigma sigma^T times the identity", _RIGHT_Q3),
     )),
 ))
