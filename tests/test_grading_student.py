@@ -68,7 +68,9 @@ def test_check_reports_pass_fail_and_errors_without_raising(capsys):
     from lib.pendulum import euler_step
 
     check("q1", euler_step)
-    assert "3 of 3 public checks passed — passed" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "3 of 3 public checks passed — FAILED" in out and "lib.pendulum" in out
+    assert "would score 0" in out
 
     check("q1", lambda s, delta, m=1.0, g=9.81: np.asarray(s) + 1)
     out = capsys.readouterr().out
@@ -88,14 +90,26 @@ def test_check_reports_pass_fail_and_errors_without_raising(capsys):
     assert "Traceback" not in out and "no question 'nope'" in out
 
 
-def test_solutions_pass_their_public_checks(capsys):
+def test_check_says_at_once_when_the_answer_is_the_library_own(capsys):
     from lib import gradients, pendulum
 
     check("q1", pendulum.euler_step)
     check("q3", lambda s, d, sig, m=1.0, g=9.81: pendulum.step_distribution(s, d, sig, m, g))
     check("q9", gradients.reward_to_go)
     out = capsys.readouterr().out
-    assert out.count("— passed") == 3, out
+    assert out.count("public checks passed — FAILED") == 3, out
+    assert "lib.pendulum" in out and "lib.gradients" in out and out.count("would score 0") == 3
+
+
+def test_an_own_answer_that_passes_is_not_flagged(capsys):
+    def euler_step(s, delta, m=1.0, g=9.81):
+        s = np.asarray(s, dtype=float)
+        return np.stack([s[..., 0] + delta * s[..., 1], s[..., 1] + delta * m * g * np.sin(s[..., 0])],
+                        axis=-1)
+
+    check("q1", euler_step)
+    out = capsys.readouterr().out
+    assert "3 of 3 public checks passed — passed" in out and "would score 0" not in out
 
 
 def test_instructor_notebook_metadata():

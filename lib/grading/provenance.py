@@ -162,6 +162,18 @@ def library_origin(obj, _depth: int = 0) -> str | None:
     scope = getattr(func, "__globals__", None)
     if code is None or not isinstance(scope, dict):
         return None
+    for cell in getattr(func, "__closure__", None) or ():
+        try:
+            value = cell.cell_contents
+        except ValueError:
+            continue
+        found = _module_of(value)
+        if _forbidden(found, set()):
+            return found
+        if isinstance(value, types.FunctionType) and value is not func:
+            inner = library_origin(value, _depth + 1)
+            if inner:
+                return inner
     stack, seen = [code], set()
     while stack:
         c = stack.pop()
