@@ -12,13 +12,22 @@ import numbers
 import numpy as np
 
 __all__ = [
+    "PROBABILITY_TOLERANCE",
     "as_float_array",
+    "as_kernel",
+    "check_discount",
+    "check_distribution",
+    "check_indices",
     "check_generator",
     "check_positive",
     "check_nonnegative",
     "check_probability",
     "check_integer",
 ]
+
+
+PROBABILITY_TOLERANCE = 1e-8
+"""How far from 1 the entries of a probability vector may sum (tables are rounded)."""
 
 
 def as_float_array(value, name: str, shape: tuple | None = None, last: int | None = None):
@@ -104,3 +113,59 @@ def check_generator(rng, name: str = "rng") -> np.random.Generator:
             f"got {type(rng).__name__}"
         )
     return rng
+
+
+def check_discount(gamma, name: str = "gamma", allow_one: bool = True) -> float:
+    """Return the discount ``gamma`` as a float after checking that it lies in (0, 1] (or (0, 1))."""
+    if isinstance(gamma, bool) or not isinstance(gamma, numbers.Real):
+        raise TypeError(f"{name} must be a real number in (0, 1], got {gamma!r}")
+    gamma = float(gamma)
+    if not (0.0 < gamma < 1.0 or (allow_one and gamma == 1.0)):
+        raise ValueError(f"{name} must lie in (0, {'1]' if allow_one else '1)'}, got {gamma}")
+    return gamma
+
+
+def check_distribution(p: np.ndarray, name: str, what: str | None = None, message: str | None = None) -> np.ndarray:
+    """Check that ``p`` holds probabilities >= 0 whose last axis sums to 1 (within :data:`PROBABILITY_TOLERANCE`).
+
+    ``what`` names a vector of ``p`` in the message, e.g. ``"each row P[s, a, :]"``; ``message``,
+    if given, is the whole message of either failure.
+    """
+    if np.any(p < 0):
+        raise ValueError(message or f"{name} must hold probabilities >= 0; found the value {p.min():.3g}")
+    worst = np.max(np.abs(p.sum(axis=-1) - 1), initial=0.0)
+    if worst > PROBABILITY_TOLERANCE:
+        if message:
+            raise ValueError(message)
+        raise ValueError(
+            f"{name} must hold probabilities: {what or name} must sum to 1 (within {PROBABILITY_TOLERANCE:g}); "
+            f"one sums to {1 + worst:.10g}"
+        )
+    return p
+
+
+def check_indices(values, name: str, upper: int | None, ndim: int) -> np.ndarray:
+    """Check that ``values`` is an integer array of ``ndim`` dimensions with entries in ``0 … upper - 1``.
+
+    ``upper=None`` accepts any entry >= 0. The array is returned with its own integer type.
+    """
+    arr = np.asarray(values)
+    if arr.ndim != ndim or not np.issubdtype(arr.dtype, np.integer):
+        shape = "a 1-d integer array" if ndim == 1 else f"an integer array with {ndim} dimensions"
+        raise ValueError(f"{name} must be {shape}, got {arr.dtype} with shape {arr.shape}")
+    if arr.size and (arr.min() < 0 or (upper is not None and arr.max() >= upper)):
+        if upper is None:
+            raise ValueError(f"{name} must hold indices >= 0, got the value {arr.min()}")
+        raise ValueError(f"{name} must hold indices in 0 … {upper - 1}, got values in {arr.min()} … {arr.max()}")
+    return arr
+
+
+def as_kernel(P, name: str = "P") -> np.ndarray:
+    """Return ``P`` as a float64 transition kernel ``P[s, a, s']`` of shape (S, A, S), S, A >= 1.
+
+    Every row ``P[s, a, :]`` must be a probability vector (:func:`check_distribution`).
+    """
+    P = as_float_array(P, name)
+    if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] == 0 or P.shape[1] == 0:
+        raise ValueError(f"{name} must have shape (S, A, S) with S, A >= 1, got shape {P.shape}")
+    return check_distribution(P, name, f"each row {name}[s, a, :]")

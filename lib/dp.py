@@ -26,30 +26,32 @@ with the Riccati recursion of :func:`lqr`.
 
 from __future__ import annotations
 
+from typing import overload
+
 import numpy as np
 
-from ._checks import as_float_array, check_integer, check_positive
+from ._checks import as_float_array, as_kernel, check_discount, check_integer, check_positive
+from .mdp import FiniteMDP
 
 __all__ = ["backward_recursion", "value_iteration", "lqr"]
 
 
-def _problem(P, r) -> tuple[np.ndarray, np.ndarray]:
-    if hasattr(P, "P") and hasattr(P, "r"):
-        raise TypeError("pass the arrays mdp.P and mdp.r, not a FiniteMDP")
-    P = as_float_array(P, "P")
-    if P.ndim != 3 or P.shape[0] != P.shape[2]:
-        raise ValueError(f"P must have shape (S, A, S), got shape {P.shape}")
-    if np.any(P < 0) or np.max(np.abs(P.sum(axis=2) - 1)) > 1e-8:
-        raise ValueError("P must hold probabilities >= 0 with every row P[s, a, :] summing to 1")
+def _problem(P, r, gamma, allow_one: bool) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(P, r, gamma)`` checked, from the arrays or from a :class:`~lib.mdp.FiniteMDP` in ``P``.
+
+    With a FiniteMDP, ``r`` is ``None`` and ``gamma``, if given, must be the MDP's own.
+    """
+    if isinstance(P, FiniteMDP):
+        if r is not None:
+            raise TypeError("give a FiniteMDP alone, or the arrays P and r, not both")
+        if gamma is not None and gamma != P.gamma:
+            raise ValueError(f"gamma={gamma} differs from the MDP's discount {P.gamma}; leave gamma out")
+        P, r, gamma = P.P, P.r, P.gamma
+    elif r is None:
+        raise TypeError("give a FiniteMDP, or the arrays P (S, A, S) and r (S, A)")
+    P = as_kernel(P)
     r = as_float_array(r, "r", shape=P.shape[:2])
-    return P, r
-
-
-def _discount(gamma, allow_one: bool) -> float:
-    gamma = check_positive(gamma, "gamma")
-    if gamma > 1 or (gamma == 1 and not allow_one):
-        raise ValueError(f"gamma must lie in (0, {'1]' if allow_one else '1)'}, got {gamma}")
-    return gamma
+    return P, r, check_discount(1.0 if gamma is None else gamma, allow_one=allow_one)
 
 
 def _greedy(Q: np.ndarray, minimize: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -58,19 +60,31 @@ def _greedy(Q: np.ndarray, minimize: bool) -> tuple[np.ndarray, np.ndarray]:
     return Q.max(axis=1), Q.argmax(axis=1)
 
 
+@overload
 def backward_recursion(
-    P,
-    r,
-    n_stages: int,
-    *,
-    terminal=None,
-    gamma: float = 1.0,
-    minimize: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
+    mdp: FiniteMDP, n_stages: int, /, *, terminal=None, minimize: bool = False
+) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@overload
+def backward_recursion(
+    P, r, n_stages: int, /, *, terminal=None, gamma: float = 1.0, minimize: bool = False
+) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def backward_recursion(P, r, n_stages=None, /, *, terminal=None, gamma=None, minimize=False):
     r"""Finite-horizon dynamic programming from :math:`V_K` backwards.
+
+    Called as ``backward_recursion(mdp, n_stages)`` on a :class:`~lib.mdp.FiniteMDP` (its
+    kernel, reward and discount), or as ``backward_recursion(P, r, n_stages)`` on arrays, for
+    problems that are not MDPs of the lecture's kind (a cost to minimize, a discretized
+    pendulum). The lecture's horizon :math:`H` has :math:`K = H + 1` decisions, so
+    ``backward_recursion(mdp, H + 1)[0][0]`` is :math:`V^*_0` of :math:`J_H`.
 
     Parameters
     ----------
+    mdp : FiniteMDP
+        Gives ``P``, ``r`` and ``gamma``.
     P : array_like, shape (S, A, S)
         Transition kernel ``P[s, a, s']``.
     r : array_like, shape (S, A)
@@ -80,7 +94,7 @@ def backward_recursion(
     terminal : array_like, shape (S,), optional
         :math:`V_K`, the terminal reward or cost :math:`c_K`; zero by default.
     gamma : float
-        Discount in :math:`(0, 1]`.
+        Discount in :math:`(0, 1]`; 1 by default, the MDP's own with ``mdp``.
     minimize : bool
         Minimize cost instead of maximizing reward.
 
@@ -100,9 +114,14 @@ def backward_recursion(
     >>> V[:, 0].tolist(), pi[:, 0].tolist()
     ([7.0, 6.0, 5.0], [0, 0])
     """
-    P, r = _problem(P, r)
+    if isinstance(P, FiniteMDP):
+        if n_stages is not None:
+            raise TypeError("backward_recursion(mdp, n_stages) takes no r: the reward is mdp.r")
+        r, n_stages = None, r
+    elif n_stages is None:
+        raise TypeError("backward_recursion needs (mdp, n_stages) or (P, r, n_stages)")
+    P, r, gamma = _problem(P, r, gamma, allow_one=True)
     K = check_integer(n_stages, "n_stages")
-    gamma = _discount(gamma, allow_one=True)
     n_s = P.shape[0]
     V = np.empty((K + 1, n_s))
     V[K] = 0.0 if terminal is None else as_float_array(terminal, "terminal", shape=(n_s,))
@@ -112,19 +131,28 @@ def backward_recursion(
     return V, policy
 
 
+@overload
 def value_iteration(
-    P,
-    r,
-    gamma: float,
-    *,
-    tol: float = 1e-10,
-    max_iter: int = 100_000,
-    minimize: bool = False,
-) -> tuple[np.ndarray, np.ndarray, int]:
+    mdp: FiniteMDP, /, *, tol: float = 1e-10, max_iter: int = 100_000, minimize: bool = False
+) -> tuple[np.ndarray, np.ndarray, int]: ...
+
+
+@overload
+def value_iteration(
+    P, r, gamma: float, /, *, tol: float = 1e-10, max_iter: int = 100_000, minimize: bool = False
+) -> tuple[np.ndarray, np.ndarray, int]: ...
+
+
+def value_iteration(P, r=None, gamma=None, /, *, tol=1e-10, max_iter=100_000, minimize=False):
     r"""Discounted infinite-horizon values by iterating the Bellman operator.
+
+    Called as ``value_iteration(mdp)`` on a :class:`~lib.mdp.FiniteMDP` with :math:`\gamma < 1`,
+    or as ``value_iteration(P, r, gamma)`` on arrays.
 
     Parameters
     ----------
+    mdp : FiniteMDP
+        Gives ``P``, ``r`` and ``gamma``.
     P : array_like, shape (S, A, S)
     r : array_like, shape (S, A)
         Reward (or cost, with ``minimize=True``).
@@ -145,8 +173,9 @@ def value_iteration(
     n_iter : int
         Number of sweeps done.
     """
-    P, r = _problem(P, r)
-    gamma = _discount(gamma, allow_one=False)
+    if not isinstance(P, FiniteMDP) and gamma is None:
+        raise TypeError("value_iteration needs (mdp) or (P, r, gamma)")
+    P, r, gamma = _problem(P, r, gamma, allow_one=False)
     tol = check_positive(tol, "tol")
     max_iter = check_integer(max_iter, "max_iter", minimum=1)
     threshold = tol * (1 - gamma) / gamma

@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_float_array, check_positive
+from ._checks import as_float_array, check_discount
 from .mdp import FiniteMDP, Trajectories, discounted_values, discounted_visits, policy_values, state_distributions
+from .policies import Policy, TabularPolicy
 
 __all__ = [
     "discounted_return",
@@ -40,13 +41,6 @@ __all__ = [
     "reinforce_gradient",
     "exact_policy_gradient",
 ]
-
-
-def _gamma(gamma) -> float:
-    gamma = check_positive(gamma, "gamma")
-    if gamma > 1:
-        raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
-    return gamma
 
 
 def _rewards(rewards) -> np.ndarray:
@@ -71,7 +65,7 @@ def discounted_return(rewards, gamma: float) -> np.ndarray:
     numpy.ndarray, shape (n,)
     """
     rewards = _rewards(rewards)
-    return rewards @ _gamma(gamma) ** np.arange(rewards.shape[1])
+    return rewards @ check_discount(gamma) ** np.arange(rewards.shape[1])
 
 
 def reward_to_go(rewards, gamma: float) -> np.ndarray:
@@ -91,7 +85,7 @@ def reward_to_go(rewards, gamma: float) -> np.ndarray:
     numpy.ndarray, shape (n, H + 1)
     """
     rewards = _rewards(rewards)
-    discounted = rewards * _gamma(gamma) ** np.arange(rewards.shape[1])
+    discounted = rewards * check_discount(gamma) ** np.arange(rewards.shape[1])
     return np.cumsum(discounted[:, ::-1], axis=1)[:, ::-1]
 
 
@@ -129,7 +123,7 @@ def _baseline_values(baseline, traj: Trajectories, psi: np.ndarray, gamma: float
 
 def reinforce_gradient(
     trajectories: Trajectories,
-    policy,
+    policy: Policy,
     theta,
     gamma: float,
     *,
@@ -149,8 +143,8 @@ def reinforce_gradient(
     ----------
     trajectories : Trajectories
         :math:`N` trajectories of horizon :math:`H` (steps outside ``mask`` are ignored).
-    policy
-        A policy from :mod:`lib.policies`.
+    policy : Policy
+        A policy of :mod:`lib.policies`, or any object with the methods :class:`~lib.policies.Policy` lists.
     theta : numpy.ndarray, shape ``policy.shape``
     gamma : float
         The discount in :math:`(0, 1]` used for the returns.
@@ -169,7 +163,7 @@ def reinforce_gradient(
     """
     if not isinstance(trajectories, Trajectories):
         raise TypeError(f"trajectories must be a lib.mdp.Trajectories, got {type(trajectories).__name__}")
-    gamma = _gamma(gamma)
+    gamma = check_discount(gamma)
     rewards = trajectories.rewards
     if reward_to_go:
         psi = _reward_to_go(rewards, gamma)
@@ -184,7 +178,7 @@ def reinforce_gradient(
     return policy.weighted_grad_log_prob(theta, states, actions, weights[mask])
 
 
-def exact_policy_gradient(mdp: FiniteMDP, policy, theta, horizon: int | None) -> np.ndarray:
+def exact_policy_gradient(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int | None) -> np.ndarray:
     r"""The exact :math:`\nabla_\theta J_H(\pi_\theta)` on a finite MDP, without sampling.
 
     Taking the expectation of the reward-to-go estimator step by step gives
@@ -206,7 +200,6 @@ def exact_policy_gradient(mdp: FiniteMDP, policy, theta, horizon: int | None) ->
     -------
     numpy.ndarray, shape ``policy.shape``
     """
-    pi = policy.probs(theta)
     if horizon is None:
         M = discounted_visits(mdp, policy, theta)[:, None] * discounted_values(mdp, policy, theta)[1]
     else:
@@ -214,7 +207,4 @@ def exact_policy_gradient(mdp: FiniteMDP, policy, theta, horizon: int | None) ->
         _, Q = policy_values(mdp, policy, theta, horizon)
         discount = mdp.gamma ** np.arange(horizon + 1)
         M = np.einsum("t,ts,tsa->sa", discount, d, Q)
-    if hasattr(policy, "weighted_grad_prob"):
-        return policy.weighted_grad_prob(theta, M)
-    s, a = np.nonzero(pi > 0)
-    return policy.weighted_grad_log_prob(theta, s, a, (pi * M)[s, a])
+    return policy.weighted_grad_prob(theta, M)

@@ -34,7 +34,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _sampling
-from ._checks import as_float_array, check_generator, check_integer
+from ._checks import (
+    PROBABILITY_TOLERANCE,
+    as_float_array,
+    as_kernel,
+    check_discount,
+    check_distribution,
+    check_generator,
+    check_indices,
+    check_integer,
+)
+from .policies import TabularPolicy
 
 __all__ = [
     "FiniteMDP",
@@ -48,9 +58,6 @@ __all__ = [
     "discounted_visits",
     "index_dtype",
 ]
-
-_TOL = 1e-8
-
 
 def index_dtype(n: int) -> np.dtype:
     """The smallest unsigned integer type that holds the indices ``0 … n - 1``."""
@@ -97,22 +104,14 @@ class FiniteMDP:
     absorbing: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        P = as_float_array(self.P, "P")
-        if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] == 0 or P.shape[1] == 0:
-            raise ValueError(f"P must have shape (S, A, S) with S, A >= 1, got shape {P.shape}")
+        P = as_kernel(self.P)
         n_s, n_a = P.shape[:2]
         r = as_float_array(self.r, "r", shape=(n_s, n_a))
         rho = as_float_array(self.rho, "rho", shape=(n_s,))
-        _check_distribution(P, "P", "each row P[s, a, :]")
-        _check_distribution(rho, "rho", "rho")
-        gamma = self.gamma
-        if isinstance(gamma, bool) or not np.isscalar(gamma) or not np.isreal(gamma):
-            raise TypeError(f"gamma must be a real number in (0, 1], got {gamma!r}")
-        gamma = float(gamma)
-        if not (0.0 < gamma <= 1.0):
-            raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
+        check_distribution(rho, "rho")
+        gamma = check_discount(self.gamma)
         stay = P[np.arange(n_s), :, np.arange(n_s)]
-        absorbing = np.all(stay >= 1 - _TOL, axis=1) & np.all(r == 0, axis=1)
+        absorbing = np.all(stay >= 1 - PROBABILITY_TOLERANCE, axis=1) & np.all(r == 0, axis=1)
         for name, value in (("P", P), ("r", r), ("rho", rho), ("absorbing", absorbing)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -171,15 +170,6 @@ class FiniteMDP:
         return cls(P, r, rho / rho.sum(), gamma)
 
 
-def _check_distribution(p: np.ndarray, name: str, what: str) -> None:
-    if np.any(p < 0):
-        raise ValueError(f"{name} must hold probabilities >= 0; found the value {p.min():.3g}")
-    sums = p.sum(axis=-1)
-    worst = np.max(np.abs(sums - 1))
-    if worst > _TOL:
-        raise ValueError(f"{name}: {what} must sum to 1 (within 1e-8); one sums to {1 + worst:.10g}")
-
-
 class Trajectories:
     r"""A batch of :math:`n` trajectories :math:`\tau_H` of one horizon :math:`H`.
 
@@ -223,8 +213,8 @@ class Trajectories:
         states, actions = np.asarray(states), np.asarray(actions)
         indexed = states.ndim == 2
         if indexed:
-            states = _check_indices(states, "states", None, 2, cast=False)
-            actions = _check_indices(actions, "actions", None, 2, cast=False)
+            states = check_indices(states, "states", None, 2)
+            actions = check_indices(actions, "actions", None, 2)
         elif states.ndim == 3 and actions.ndim == 3:
             states = as_float_array(states, "states")
             actions = as_float_array(actions, "actions")
@@ -337,7 +327,7 @@ def _check_horizon(horizon) -> int:
 
 
 def sample_trajectories(
-    mdp: FiniteMDP, policy, theta, horizon: int, n: int, rng: np.random.Generator
+    mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int, n: int, rng: np.random.Generator
 ) -> Trajectories:
     r"""Sample :math:`n` trajectories :math:`\tau_H \sim p_\theta` at once.
 
@@ -351,8 +341,8 @@ def sample_trajectories(
     Parameters
     ----------
     mdp : FiniteMDP
-    policy : a discrete policy from :mod:`lib.policies`
-        Provides ``probs(theta)`` of shape ``(S, A)``.
+    policy : TabularPolicy
+        A discrete policy of :mod:`lib.policies`; only its table ``probs(theta)`` is read.
     theta : numpy.ndarray, shape ``policy.shape``
     horizon : int
         :math:`H \ge 0`.
@@ -394,7 +384,7 @@ def sample_trajectories(
     return Trajectories._sampled(states.T, actions.T, lengths, mdp.r)
 
 
-def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
+def _policy_table(mdp: FiniteMDP, policy: TabularPolicy, theta) -> np.ndarray:
     pi = policy.probs(theta)
     if pi.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(
@@ -404,26 +394,19 @@ def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
     return pi
 
 
-def _check_indices(arr, name: str, upper: int | None, ndim: int, cast: bool = True) -> np.ndarray:
-    """``arr`` as an integer array of ``ndim`` dimensions, entries in ``0 … upper - 1`` (any >= 0 if ``upper=None``)."""
-    arr = np.asarray(arr)
-    if arr.ndim != ndim or not np.issubdtype(arr.dtype, np.integer):
-        raise ValueError(f"{name} must be an integer array with {ndim} dimensions, got {arr.dtype} {arr.shape}")
-    if arr.size and (arr.min() < 0 or (upper is not None and arr.max() >= upper)):
-        bound = "indices >= 0" if upper is None else f"indices in 0 … {upper - 1}"
-        raise ValueError(f"{name} must hold {bound}")
-    return arr.astype(np.intp) if cast else arr
+def _check_indices(arr, name: str, upper: int, ndim: int) -> np.ndarray:
+    return check_indices(arr, name, upper, ndim).astype(np.intp)
 
 
 def trajectory_probability(
-    mdp: FiniteMDP, policy, theta, states, actions, log: bool = False, mask=None
+    mdp: FiniteMDP, policy: TabularPolicy, theta, states, actions, log: bool = False, mask=None
 ) -> np.ndarray:
     r"""Fact 1: :math:`p_\theta(\tau_H) = \rho(s_0) \prod_{t=0}^{H} \pi_\theta(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)`.
 
     Parameters
     ----------
     mdp : FiniteMDP
-    policy : a discrete policy from :mod:`lib.policies`
+    policy : TabularPolicy
     theta : numpy.ndarray, shape ``policy.shape``
     states : array_like of int, shape (n, H + 2)
     actions : array_like of int, shape (n, H + 1)
@@ -460,7 +443,7 @@ def trajectory_probability(
     return logp if log else np.exp(logp)
 
 
-def _policy_kernel(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarray]:
+def _policy_kernel(mdp: FiniteMDP, policy: TabularPolicy, theta) -> tuple[np.ndarray, np.ndarray]:
     r"""The policy table ``pi`` (S, A) and the state kernel ``P_pi`` (S, S).
 
     :math:`P_\pi(s, s') = \sum_a \pi_\theta(a \mid s) P(s' \mid s, a)`.
@@ -469,7 +452,7 @@ def _policy_kernel(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarra
     return pi, np.einsum("sa,sax->sx", pi, mdp.P)
 
 
-def state_distributions(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarray:
+def state_distributions(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int) -> np.ndarray:
     r"""The marginals :math:`d_t(s) = \Pr(s_t = s)` for :math:`t = 0, \dots, H`.
 
     :math:`d_0 = \rho` and :math:`d_{t+1}(s') = \sum_{s, a} d_t(s)\, \pi_\theta(a \mid s)\, P(s' \mid s, a)`.
@@ -487,7 +470,7 @@ def state_distributions(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarr
     return d
 
 
-def policy_values(mdp: FiniteMDP, policy, theta, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+def policy_values(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     r"""Finite-horizon values of a fixed policy by backward recursion.
 
     With :math:`V_{H+1} = 0` and, for :math:`t = H, \dots, 0`,
@@ -524,7 +507,7 @@ def _discounted(mdp: FiniteMDP) -> None:
         )
 
 
-def discounted_values(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarray]:
+def discounted_values(mdp: FiniteMDP, policy: TabularPolicy, theta) -> tuple[np.ndarray, np.ndarray]:
     r"""Infinite-horizon values of a fixed policy, for :math:`\gamma < 1`, by one linear solve.
 
     .. math::
@@ -552,7 +535,7 @@ def discounted_values(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.nda
     return V, mdp.r + mdp.gamma * mdp.P @ V
 
 
-def discounted_visits(mdp: FiniteMDP, policy, theta) -> np.ndarray:
+def discounted_visits(mdp: FiniteMDP, policy: TabularPolicy, theta) -> np.ndarray:
     r"""Discounted state visits :math:`d^\gamma(s) = \sum_{t \ge 0} \gamma^t \Pr(s_t = s)`, :math:`s_0 \sim \rho`.
 
     :math:`d^\gamma = (I - \gamma P_\pi^\top)^{-1} \rho`, for :math:`\gamma < 1`; it sums to
@@ -567,7 +550,7 @@ def discounted_visits(mdp: FiniteMDP, policy, theta) -> np.ndarray:
     return np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi.T, mdp.rho)
 
 
-def expected_return(mdp: FiniteMDP, policy, theta, horizon: int | None) -> float:
+def expected_return(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int | None) -> float:
     r"""The exact objective :math:`J_H(\pi_\theta) = \mathbb E[\sum_{t=0}^{H} \gamma^t r(s_t, a_t)] = \rho^\top V_0`.
 
     Computed by the backward recursion of :func:`policy_values` in

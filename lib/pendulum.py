@@ -37,6 +37,7 @@ import numpy as np
 
 from ._checks import (
     as_float_array,
+    check_discount,
     check_generator,
     check_integer,
     check_positive,
@@ -505,9 +506,7 @@ def feedback_returns(env, gain, horizon: int, seed: int, offset: float = 0.0, ga
     """
     horizon = check_integer(horizon, "horizon")
     seed = check_integer(seed, "seed")
-    gamma = check_positive(gamma, "gamma")
-    if gamma > 1:
-        raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
+    gamma = check_discount(gamma)
     offset = float(as_float_array(offset, "offset", shape=()))
     obs, _ = env.reset(seed=seed)
     obs = np.asarray(obs, float)

@@ -5,20 +5,13 @@ network's size); the parameters :math:`\theta` are an array passed to every meth
 so that a policy is a family :math:`\{\pi_\theta\}` and gradients are plain arrays of
 the same shape as :math:`\theta`.
 
-Every policy provides
-
-* ``shape``: the shape of :math:`\theta`;
-* ``init(rng)``: an initial :math:`\theta`;
-* ``log_prob(theta, states, actions)``: :math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(m,)``;
-* ``grad_log_prob(theta, states, actions)``: the scores
-  :math:`\nabla_\theta \log \pi_\theta(a_j \mid s_j)`, shape ``(m, *shape)``;
-* ``weighted_grad_log_prob(theta, states, actions, weights)``:
-  :math:`\sum_j w_j \nabla_\theta \log \pi_\theta(a_j \mid s_j)`, shape ``shape``, without
-  forming the ``m`` scores one by one (the REINFORCE estimators are all of this form);
-* ``sample(theta, states, rng)``: :math:`a_j \sim \pi_\theta(\cdot \mid s_j)`.
-
-The discrete policies also give ``probs(theta)``, the whole table
-:math:`\pi_\theta(a \mid s)` of shape ``(S, A)``.
+Every policy provides what :class:`Policy` lists: ``shape``, ``init``, ``log_prob``,
+``grad_log_prob``, ``weighted_grad_log_prob`` (the form of every REINFORCE estimator),
+``sample``, ``sampler`` (the same draws with :math:`\theta` fixed, for a rollout) and
+``project`` (the identity for an unconstrained :math:`\theta`). The discrete policies are
+:class:`TabularPolicy`: they also give ``probs(theta)``, the whole table
+:math:`\pi_\theta(a \mid s)` of shape ``(S, A)``, and ``weighted_grad_prob``, what the exact
+policy gradient needs.
 
 Softmax probabilities are computed as :math:`\log \pi = z - \operatorname{logsumexp}(z)`,
 so logits of any finite size give no overflow.
@@ -26,15 +19,18 @@ so logits of any finite size give no overflow.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from typing import Protocol
 
 import numpy as np
 
-from ._checks import as_float_array, check_generator, check_integer
+from ._checks import as_float_array, check_distribution, check_generator, check_indices, check_integer
 
 __all__ = [
+    "Policy",
+    "TabularPolicy",
+    "Sampler",
     "DirectPolicy",
     "SoftmaxPolicy",
     "NeuralSoftmaxPolicy",
@@ -42,6 +38,97 @@ __all__ = [
     "log_softmax",
     "softmax",
 ]
+
+
+class Sampler(Protocol):
+    """``draw(states, rng)``: a policy's :meth:`~Policy.sample` with :math:`\\theta` fixed (:meth:`Policy.sampler`)."""
+
+    def __call__(self, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One action per state, drawn with ``rng``; nothing is checked."""
+        ...
+
+
+class Policy(Protocol):
+    r"""What the samplers, the estimators and the training loop need of a policy family :math:`\{\pi_\theta\}`.
+
+    A policy holds only its structure; :math:`\theta` is an array passed to every method.
+    ``states`` and ``actions`` are batches of ``m`` of them: indices of shape ``(m,)`` for a
+    discrete policy, vectors of shape ``(m, k)`` and ``(m, m_a)`` for a continuous one.
+    """
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The shape of :math:`\theta`."""
+        ...
+
+    def init(self, rng: np.random.Generator) -> np.ndarray:
+        """An initial :math:`\theta`, of shape :attr:`shape`."""
+        ...
+
+    def log_prob(self, theta, states, actions) -> np.ndarray:
+        r""":math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(m,)`` (log-densities for continuous actions)."""
+        ...
+
+    def grad_log_prob(self, theta, states, actions) -> np.ndarray:
+        r"""The scores :math:`\nabla_\theta \log \pi_\theta(a_j \mid s_j)`, shape ``(m, *shape)``."""
+        ...
+
+    def weighted_grad_log_prob(self, theta, states, actions, weights) -> np.ndarray:
+        r""":math:`\sum_j w_j \nabla_\theta \log \pi_\theta(a_j \mid s_j)`, shape :attr:`shape`.
+
+        Every REINFORCE estimator has this form; it is computed without the scores one by one.
+        """
+        ...
+
+    def sample(self, theta, states, rng: np.random.Generator) -> np.ndarray:
+        r"""One action :math:`a_j \sim \pi_\theta(\cdot \mid s_j)` per state, checking every argument."""
+        ...
+
+    def sampler(self, theta, states) -> Sampler:
+        r"""``draw(states, rng)``: :meth:`sample` with :math:`\theta` fixed, as a rollout calls it at every step.
+
+        ``theta`` and a first batch of ``states`` are checked here, once; ``draw`` then checks
+        nothing, so it must be given states of that kind and a generator. It makes exactly the
+        draws :meth:`sample` makes.
+        """
+        ...
+
+    def project(self, theta) -> np.ndarray:
+        r"""The nearest admissible :math:`\theta`, applied after every gradient step.
+
+        The identity for a policy whose every finite :math:`\theta` is admissible.
+        """
+        ...
+
+
+class TabularPolicy(Policy, Protocol):
+    r"""A :class:`Policy` on :math:`|S|` states and :math:`|A|` actions, with its table :math:`\pi_\theta(a \mid s)`.
+
+    What :mod:`lib.mdp` (sampling, Fact 1, exact returns) and
+    :func:`~lib.gradients.exact_policy_gradient` need.
+    """
+
+    @property
+    def n_states(self) -> int:
+        """Number of states :math:`|S|`."""
+        ...
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions :math:`|A|`."""
+        ...
+
+    def probs(self, theta) -> np.ndarray:
+        r"""The table :math:`\pi_\theta(a \mid s)`, shape ``(S, A)``."""
+        ...
+
+    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
+        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`.
+
+        ``weights`` has shape ``(S, A)``; the exact policy gradient is this sum with the weights
+        :math:`w = d \odot Q`.
+        """
+        ...
 
 
 def log_softmax(z: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -60,12 +147,7 @@ def _theta(theta, shape: tuple) -> np.ndarray:
 
 
 def _indices(values, name: str, upper: int) -> np.ndarray:
-    arr = np.asarray(values)
-    if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
-        raise ValueError(f"{name} must be a 1-d integer array, got {arr.dtype} with shape {arr.shape}")
-    if arr.size and (arr.min() < 0 or arr.max() >= upper):
-        raise ValueError(f"{name} must hold indices in 0 … {upper - 1}, got values in {arr.min()} … {arr.max()}")
-    return arr.astype(np.intp)
+    return check_indices(values, name, upper, 1).astype(np.intp)
 
 
 def _pair(policy, states, actions) -> tuple[np.ndarray, np.ndarray]:
@@ -84,6 +166,30 @@ def _sample_table(pi: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     u = check_generator(rng).random(pi.shape[0])
     cdf = np.cumsum(pi, axis=1)
     return (u[:, None] >= cdf / cdf[:, -1:]).sum(axis=1)
+
+
+def _table_sampler(policy: TabularPolicy, theta, states) -> Sampler:
+    """:meth:`Policy.sampler` of a discrete policy: the table :math:`\\pi_\\theta` computed once."""
+    pi = policy.probs(theta)
+    _indices(states, "states", policy.n_states)
+
+    def draw(states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return _sample_table(pi[states], rng)
+
+    return draw
+
+
+def _grad_prob_by_scores(policy: TabularPolicy, theta, weights) -> np.ndarray:
+    r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, as
+    :math:`\sum_{s,a} w_{s,a} \pi_\theta(a \mid s) \nabla_\theta \log \pi_\theta(a \mid s)`.
+
+    Over the pairs with :math:`\pi_\theta(a \mid s) > 0` (the others have :math:`\nabla_\theta \pi = 0`
+    for a softmax, whose probabilities are never 0 unless they underflow).
+    """
+    pi = policy.probs(theta)
+    w = as_float_array(weights, "weights", shape=pi.shape)
+    s, a = np.nonzero(pi > 0)
+    return policy.weighted_grad_log_prob(theta, s, a, (pi * w)[s, a])
 
 
 @dataclass(frozen=True)
@@ -110,6 +216,10 @@ class _Tabular:
         """One action :math:`a_j \\sim \\pi_\\theta(\\cdot \\mid s_j)` per state, shape ``(m,)``."""
         s = _indices(states, "states", self.n_states)
         return _sample_table(self.probs(theta)[s], rng)
+
+    def sampler(self, theta, states) -> Sampler:
+        """``draw(states, rng)``: :meth:`sample` with the table :math:`\\pi_\\theta` computed once; unchecked."""
+        return _table_sampler(self, theta, states)
 
 @dataclass(frozen=True)
 class DirectPolicy(_Tabular):
@@ -144,8 +254,7 @@ class DirectPolicy(_Tabular):
     def probs(self, theta) -> np.ndarray:
         """The table :math:`\\pi_\\theta(a \\mid s) = \\theta_{s,a}`, shape ``(S, A)``."""
         theta = _theta(theta, self.shape)
-        if np.any(theta < 0) or np.max(np.abs(theta.sum(axis=1) - 1)) > 1e-8:
-            raise ValueError("theta of a DirectPolicy must be >= 0 with every row summing to 1")
+        check_distribution(theta, "theta", message="theta of a DirectPolicy must be >= 0 with every row summing to 1")
         return theta
 
     def weighted_grad_log_prob(self, theta, states, actions, weights) -> np.ndarray:
@@ -246,6 +355,18 @@ class SoftmaxPolicy(_Tabular):
         out[rows, s, a] += 1.0
         return out
 
+    def project(self, theta) -> np.ndarray:
+        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
+        return _theta(theta, self.shape)
+
+    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
+        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
+
+        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
+        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
+        """
+        return _grad_prob_by_scores(self, theta, weights)
+
 
 @dataclass(frozen=True, eq=False)
 class NeuralSoftmaxPolicy:
@@ -342,6 +463,22 @@ class NeuralSoftmaxPolicy:
         r"""One action :math:`a_j \sim \pi_\theta(\cdot \mid s_j)` per state, shape ``(m,)``."""
         s = _indices(states, "states", self.n_states)
         return _sample_table(self.probs(theta)[s], rng)
+
+    def sampler(self, theta, states) -> Sampler:
+        """``draw(states, rng)``: :meth:`sample` with the table :math:`\\pi_\\theta` computed once; unchecked."""
+        return _table_sampler(self, theta, states)
+
+    def project(self, theta) -> np.ndarray:
+        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
+        return _theta(theta, self.shape)
+
+    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
+        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
+
+        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
+        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
+        """
+        return _grad_prob_by_scores(self, theta, weights)
 
     def _backward(self, theta, s: np.ndarray, a: np.ndarray):
         W2 = self.unpack(theta)[2]
@@ -562,7 +699,7 @@ class GaussianPolicy:
         W, b, s, ell = self._spread(theta, states)
         return _gaussian_sample_unchecked(W, b, np.exp(ell), s, check_generator(rng))
 
-    def _sampler(self, theta, states) -> Callable[[np.ndarray, np.random.Generator], np.ndarray]:
+    def sampler(self, theta, states) -> Sampler:
         """:meth:`sample` with ``theta`` fixed, for a rollout: ``draw(states, rng)``.
 
         ``theta`` and a first batch of ``states`` are checked here, once; ``draw`` checks
@@ -574,3 +711,7 @@ class GaussianPolicy:
         if L:
             return partial(_gaussian_state_std_sample_unchecked, W, b, c, L[0])
         return partial(_gaussian_sample_unchecked, W, b, np.exp(c))
+
+    def project(self, theta) -> np.ndarray:
+        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
+        return _theta(theta, self.shape)

@@ -22,17 +22,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_float_array, check_generator, check_integer
+from ._checks import as_float_array, as_kernel, check_generator, check_integer
 
 __all__ = ["policy_table_values", "tail_values_forward", "sample_policy_table_costs"]
 
 
 def _problem(P, cost, policy, terminal):
-    P = as_float_array(P, "P")
-    if P.ndim != 3 or P.shape[0] != P.shape[2]:
-        raise ValueError(f"P must have shape (S, A, S), got shape {P.shape}")
-    if np.any(P < 0) or np.max(np.abs(P.sum(axis=2) - 1)) > 1e-8:
-        raise ValueError("P must hold probabilities >= 0 with every row P[s, a, :] summing to 1")
+    P = as_kernel(P)
     n_s, n_a = P.shape[:2]
     cost = as_float_array(cost, "cost", shape=(n_s, n_a))
     table = np.asarray(policy)

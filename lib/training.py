@@ -20,14 +20,12 @@ time step for the whole batch.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from functools import partial
-
 import numpy as np
 
 from ._checks import as_float_array, check_generator, check_integer, check_positive
 from .gradients import discounted_return, reinforce_gradient
 from .mdp import FiniteMDP, Trajectories, expected_return, sample_trajectories
+from .policies import Policy
 
 __all__ = ["reinforce", "rollout"]
 
@@ -36,7 +34,7 @@ def _seed(rng: np.random.Generator) -> int:
     return int(rng.integers(2**31 - 1))
 
 
-def rollout(env, policy, theta, horizon: int, n: int, rng: np.random.Generator) -> Trajectories:
+def rollout(env, policy: Policy, theta, horizon: int, n: int, rng: np.random.Generator) -> Trajectories:
     r"""Sample :math:`n` episodes of at most :math:`H + 1` steps from a Gymnasium-style simulator.
 
     After ``terminated`` (or ``truncated``) an episode is not stepped again; its
@@ -56,8 +54,8 @@ def rollout(env, policy, theta, horizon: int, n: int, rng: np.random.Generator) 
         ``step(action) -> (obs, reward, terminated, truncated, info)``. If it has
         ``num_envs == n`` it is treated as a batch: observations of shape
         ``(n, k)`` and actions of shape ``(n, m)``.
-    policy
-        A policy with ``sample(theta, states, rng)``, e.g. :class:`~lib.policies.GaussianPolicy`.
+    policy : Policy
+        A policy of :mod:`lib.policies`; its :meth:`~lib.policies.Policy.sampler` draws the actions.
     theta : numpy.ndarray
     horizon : int
         :math:`H`; each episode has at most :math:`H + 1` actions.
@@ -119,19 +117,6 @@ class _Single:
         return obs, np.array([reward], float), np.array([terminated]), np.array([truncated]), info
 
 
-def _sampler(policy, theta, states: np.ndarray) -> Callable[[np.ndarray, np.random.Generator], np.ndarray]:
-    """``draw(states, rng)``: the policy's sampler for a fixed ``theta``.
-
-    A policy with a ``_sampler`` method (:class:`~lib.policies.GaussianPolicy`) checks
-    ``theta`` and the first ``states`` once and draws unchecked afterwards; any other
-    policy's ``sample`` is called as it is.
-    """
-    fast = getattr(policy, "_sampler", None)
-    if fast is None:
-        return partial(policy.sample, theta)
-    return fast(theta, states)
-
-
 def _observations(obs, n: int, indexed: bool) -> np.ndarray:
     """A batch of observations as float vectors ``(n, k)`` or, ``indexed``, state indices ``(n,)``."""
     if not indexed:
@@ -142,10 +127,10 @@ def _observations(obs, n: int, indexed: bool) -> np.ndarray:
     return obs.astype(np.intp)
 
 
-def _rollout_batch(env, policy, theta, horizon: int, n: int, rng, indexed: bool = False) -> Trajectories:
+def _rollout_batch(env, policy: Policy, theta, horizon: int, n: int, rng, indexed: bool = False) -> Trajectories:
     obs, _ = env.reset(seed=_seed(rng))
     obs = _observations(obs, n, indexed)
-    draw = _sampler(policy, theta, obs)
+    draw = policy.sampler(theta, obs)
     states = np.zeros((n, horizon + 2, *obs.shape[1:]), dtype=obs.dtype)
     rewards = np.zeros((n, horizon + 1))
     mask = np.zeros((n, horizon + 1), dtype=bool)
@@ -176,7 +161,7 @@ def _rollout_batch(env, policy, theta, horizon: int, n: int, rng, indexed: bool 
 
 def reinforce(
     system,
-    policy,
+    policy: Policy,
     theta0,
     *,
     horizon: int,
@@ -194,8 +179,8 @@ def reinforce(
     Parameters
     ----------
     system : FiniteMDP or Gymnasium-style simulator
-    policy
-        A policy from :mod:`lib.policies`.
+    policy : Policy
+        A policy of :mod:`lib.policies`.
     theta0 : numpy.ndarray, shape ``policy.shape``
         The initial :math:`\theta` (not modified).
     horizon : int
@@ -223,9 +208,9 @@ def reinforce(
 
     Notes
     -----
-    A policy with a ``project`` method (the :class:`~lib.policies.DirectPolicy`) is
-    projected back onto its constraint set after every step (projected gradient
-    ascent).
+    After every step :math:`\theta` goes through the policy's
+    :meth:`~lib.policies.Policy.project`: the :class:`~lib.policies.DirectPolicy` is projected
+    back onto its simplex (projected gradient ascent); for the other policies it is the identity.
 
     Returns
     -------
@@ -275,8 +260,7 @@ def reinforce(
             raise FloatingPointError(
                 f"REINFORCE diverged at iteration {i}: theta is no longer finite; try a smaller step_size"
             )
-        if hasattr(policy, "project"):
-            theta = policy.project(theta)
+        theta = policy.project(theta)
     history = {
         "estimated_return": estimated,
         "episodes": n_episodes * np.arange(n_iterations + 1),

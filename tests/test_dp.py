@@ -95,6 +95,39 @@ def test_deterministic_gridworld_values_are_gamma_to_the_distance_minus_one(gamm
         np.testing.assert_allclose(V_K[0], np.where((dist > 0) & (dist <= K), V_hand, 0.0), atol=1e-14)
 
 
+@pytest.mark.parametrize("gamma", [0.5, 0.9])
+def test_a_finite_mdp_is_solved_whole_with_its_own_discount(gamma):
+    """``value_iteration(mdp)`` and ``backward_recursion(mdp, K)`` give the gridworld's γ^(d − 1)."""
+    mdp = gridworld(0.0, gamma=gamma)
+    dist = np.array([(3 - s // 4) + (3 - s % 4) for s in range(16)])
+    V_hand = np.where(dist > 0, gamma ** (dist - 1.0), 0.0)
+    V, pi, _ = value_iteration(mdp, tol=1e-12)
+    np.testing.assert_allclose(V, V_hand, atol=1e-11)
+    np.testing.assert_array_equal(pi, value_iteration(mdp.P, mdp.r, gamma, tol=1e-12)[1])
+    V_K, pi_K = backward_recursion(mdp, 6)
+    np.testing.assert_allclose(V_K[0], np.where((dist > 0) & (dist <= 6), V_hand, 0.0), atol=1e-14)
+    np.testing.assert_array_equal(pi_K, backward_recursion(mdp.P, mdp.r, 6, gamma=gamma)[1])
+    V_cost, _ = backward_recursion(mdp, 6, terminal=np.ones(16), minimize=True)
+    np.testing.assert_allclose(V_cost[0], backward_recursion(mdp.P, mdp.r, 6, terminal=np.ones(16),
+                                                             gamma=gamma, minimize=True)[0][0])
+
+
+def test_a_finite_mdp_takes_neither_a_reward_nor_another_discount():
+    mdp = gridworld(0.1, gamma=0.9)
+    with pytest.raises(TypeError, match="takes no r"):
+        backward_recursion(mdp, mdp.r, 3)
+    with pytest.raises(ValueError, match="differs from the MDP's discount"):
+        backward_recursion(mdp, 3, gamma=0.5)
+    with pytest.raises(TypeError, match="give a FiniteMDP alone"):
+        value_iteration(mdp, mdp.r, 0.9)
+    with pytest.raises(ValueError, match=r"gamma must lie in \(0, 1\)"):
+        value_iteration(gridworld(0.1, gamma=1.0))
+    with pytest.raises(TypeError, match=r"\(P, r, n_stages\)"):
+        backward_recursion(mdp.P, 3)
+    with pytest.raises(TypeError, match=r"\(P, r, gamma\)"):
+        value_iteration(mdp.P, mdp.r)
+
+
 # --- brute force ----------------------------------------------------------------------
 
 
@@ -326,8 +359,6 @@ def test_dp_rejects_bad_problems():
         backward_recursion(P2, R2.T[:, :1], 2)
     with pytest.raises(ValueError, match="r must be finite"):
         value_iteration(P2, [[np.nan, 0.0], [0.0, 0.0]], 0.9)
-    with pytest.raises(TypeError, match="pass the arrays mdp.P and mdp.r"):
-        backward_recursion(gridworld(), R2, 2)
     with pytest.raises(ValueError, match="n_stages"):
         backward_recursion(P2, R2, -1)
     with pytest.raises(ValueError, match="terminal must have shape"):

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from lib import DirectPolicy, GaussianPolicy, NeuralSoftmaxPolicy, SoftmaxPolicy
-from lib.policies import log_softmax, softmax
+from lib.policies import Policy, TabularPolicy, log_softmax, softmax
 
 S, A = 3, 4
 
@@ -284,7 +284,7 @@ def test_gaussian_sampler_draws_exactly_what_sample_draws(state_dependent_std):
     policy = GaussianPolicy(2, 2, state_dependent_std)
     theta = 0.5 * np.random.default_rng(3).standard_normal(policy.shape)
     states = np.random.default_rng(1).standard_normal((6, 2))
-    draw = policy._sampler(theta, states)
+    draw = policy.sampler(theta, states)
     rng_fast, rng_public = np.random.default_rng(2), np.random.default_rng(2)
     for k in range(3):
         np.testing.assert_array_equal(draw(states + k, rng_fast), policy.sample(theta, states + k, rng_public))
@@ -294,13 +294,69 @@ def test_gaussian_sampler_checks_theta_and_the_first_states():
     policy = GaussianPolicy(2, 1)
     theta = policy.init(np.random.default_rng(0))
     with pytest.raises(ValueError, match="theta must have shape"):
-        policy._sampler(np.zeros(3), np.zeros((4, 2)))
+        policy.sampler(np.zeros(3), np.zeros((4, 2)))
     with pytest.raises(ValueError, match="theta must be finite"):
-        policy._sampler(np.full(4, np.nan), np.zeros((4, 2)))
+        policy.sampler(np.full(4, np.nan), np.zeros((4, 2)))
     with pytest.raises(ValueError, match="states must have shape"):
-        policy._sampler(theta, np.zeros((4, 3)))
+        policy.sampler(theta, np.zeros((4, 3)))
     with pytest.raises(ValueError, match="states must be finite"):
-        policy._sampler(theta, [[0.0, np.inf]])
+        policy.sampler(theta, [[0.0, np.inf]])
+
+
+def _discrete_policies(rng):
+    neural = NeuralSoftmaxPolicy(rng.standard_normal((S, 2)), A, hidden=3)
+    return [
+        (DirectPolicy(S, A), DirectPolicy(S, A).init(rng)),
+        (SoftmaxPolicy(S, A), rng.standard_normal((S, A))),
+        (neural, rng.standard_normal(neural.shape)),
+    ]
+
+
+def _protocol_members(protocol) -> set[str]:
+    return {name for cls in protocol.__mro__ if cls.__name__ in ("Policy", "TabularPolicy")
+            for name in vars(cls) if not name.startswith("_")}
+
+
+def test_every_policy_has_what_the_protocols_list():
+    rng = np.random.default_rng(0)
+    for policy, _ in _discrete_policies(rng):
+        missing = {m for m in _protocol_members(TabularPolicy) if not hasattr(policy, m)}
+        assert not missing, f"{type(policy).__name__} lacks {missing}"
+    gauss = GaussianPolicy(2, 1)
+    assert not {m for m in _protocol_members(Policy) if not hasattr(gauss, m)}
+    assert _protocol_members(Policy) >= {"shape", "init", "log_prob", "grad_log_prob", "weighted_grad_log_prob",
+                                         "sample", "sampler", "project"}
+
+
+def test_discrete_samplers_draw_exactly_what_sample_draws():
+    rng = np.random.default_rng(4)
+    states = np.array([0, 2, 1, 1, 0, 2])
+    for policy, theta in _discrete_policies(rng):
+        draw = policy.sampler(theta, states)
+        rng_fast, rng_public = np.random.default_rng(2), np.random.default_rng(2)
+        for k in range(3):
+            s = np.roll(states, k)
+            np.testing.assert_array_equal(draw(s, rng_fast), policy.sample(theta, s, rng_public))
+        with pytest.raises(ValueError, match="states must hold indices"):
+            policy.sampler(theta, [S])
+
+
+def test_weighted_grad_prob_is_the_directional_derivative_of_the_weighted_table():
+    """d/dε Σ w_{s,a} π_{θ + ε d}(a | s) at ε = 0 equals <Σ w ∇π, d>, by central differences."""
+    rng = np.random.default_rng(5)
+    for policy, theta in _discrete_policies(rng)[1:]:
+        w = rng.standard_normal((S, A))
+        d = rng.standard_normal(policy.shape)
+        fd = directional_derivative(lambda th, w=w, policy=policy: np.sum(w * policy.probs(th)), theta, d)
+        assert np.sum(policy.weighted_grad_prob(theta, w) * d) == pytest.approx(fd, rel=1e-7, abs=1e-9)
+
+
+def test_project_is_the_identity_for_unconstrained_policies():
+    rng = np.random.default_rng(6)
+    for policy, theta in _discrete_policies(rng)[1:] + [(GaussianPolicy(2, 1), rng.standard_normal(4))]:
+        np.testing.assert_array_equal(policy.project(theta), theta)
+        with pytest.raises(ValueError, match="theta must have shape"):
+            policy.project(np.zeros(7))
 
 
 def test_initial_parameters():

@@ -8,6 +8,7 @@ episode ends, and for rewards that match each simulator's reward formula.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import gymnasium as gym
@@ -187,13 +188,16 @@ def test_rollout_on_the_pendulum_equals_a_loop_over_the_public_sample_and_step_e
 
 
 class _CheckedGaussian:
-    """A Gaussian policy that offers only the public ``sample``, so rollout has no fast path."""
+    """A Gaussian policy whose sampler calls the checked ``sample`` at every step."""
 
     def __init__(self, policy):
         self.policy = policy
 
     def sample(self, theta, states, rng):
         return self.policy.sample(theta, states, rng)
+
+    def sampler(self, theta, states):
+        return functools.partial(self.sample, theta)
 
 
 @pytest.mark.parametrize("state_dependent_std", [False, True], ids=["fixed-std", "state-std"])
@@ -276,6 +280,9 @@ class _LinearThreshold:
 
     def sample(self, theta, states, rng):
         return (np.asarray(states) @ theta > 0).astype(np.int64)
+
+    def sampler(self, theta, states):
+        return functools.partial(self.sample, theta)
 
 
 def test_rollout_on_gymnasium_cartpole_masks_after_termination():
