@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 from grading_support import PG, ROOT, instructor, student, variant, write
 
 PARTIAL_Q9 = "def reward_to_go(rewards, gamma):\n    return np.cumsum(rewards[:, ::-1], axis=1)[:, ::-1]"
@@ -40,7 +41,8 @@ def test_grade_a_folder_correct_partial_blank_hostile(tmp_path):
         rows = {r["file"].rsplit("/", 1)[-1]: r for r in reader}
         header = reader.fieldnames
     assert header == ["file", "exercise", "total", "maximum", "q7", "q8", "q9", "q10", "status",
-                      "message", "results"]
+                      "isolation", "message", "results"]
+    assert {r["isolation"] for r in rows.values()} == {"sealed"}
     got = {name: (r["total"], r["maximum"], r["status"]) for name, r in rows.items()}
     assert got == {
         "correct.ipynb": ("10", "10", "ok"),
@@ -51,7 +53,7 @@ def test_grade_a_folder_correct_partial_blank_hostile(tmp_path):
     }
     assert rows["partial.ipynb"]["q9"] == "1"
     data = json.loads((out / rows["partial.ipynb"]["results"]).read_text())
-    assert data["score"] == 9 and [t["score"] for t in data["tests"]] == [2, 3, 1, 3]
+    assert data["score"] == 9 and [t["score"] for t in data["tests"] if "score" in t] == [2, 3, 1, 3]
 
 
 def test_exit_status_two_when_it_cannot_run(tmp_path):
@@ -62,4 +64,33 @@ def test_exit_status_two_when_it_cannot_run(tmp_path):
     assert proc.returncode != 0 and "--exercise must be one of" in proc.stderr
     proc = run("grade", str(tmp_path / "a.ipynb"), "--out", str(tmp_path),
                "--tests", str(tmp_path / "none"))
-    assert proc.returncode != 0 and "hidden tests" in proc.stderr
+    assert proc.returncode != 0 and "question definitions" in proc.stderr
+
+
+@pytest.mark.parametrize("option, value", [
+    ("--cell-timeout", "-1"), ("--cell-timeout", "0"), ("--timeout", "nan"), ("--workers", "0"),
+    ("--workers", "1.5"), ("--memory-mb", "0"), ("--max-output", "-5"), ("--isolation", "none"),
+])
+def test_a_bad_option_is_refused_by_name_before_grading(tmp_path, option, value):
+    write(student(), tmp_path / "a.ipynb")
+    out = tmp_path / "out"
+    proc = run("grade", str(tmp_path / "a.ipynb"), "--out", str(out), option, value)
+    assert proc.returncode == 2 and option in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_an_output_folder_that_cannot_be_one_is_refused(tmp_path):
+    write(student(), tmp_path / "a.ipynb")
+    (tmp_path / "file").write_text("x")
+    for out in (tmp_path / "file", tmp_path / "file" / "below"):
+        proc = run("grade", str(tmp_path / "a.ipynb"), "--out", str(out))
+        assert proc.returncode == 2 and "--out" in proc.stderr and "Traceback" not in proc.stderr
+    proc = run("student", "--out", str(tmp_path / "file" / "below"))
+    assert proc.returncode == 2 and "--out" in proc.stderr and "Traceback" not in proc.stderr
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_a_missing_submission_exits_two_and_writes_nothing(tmp_path):
+    out = tmp_path / "out"
+    proc = run("grade", str(tmp_path / "missing.ipynb"), "--out", str(out))
+    assert proc.returncode == 2 and "missing.ipynb" in proc.stderr and not out.exists()

@@ -67,9 +67,39 @@ def test_run_autograder(tmp_path, bundle, name, nb, score):
     before = (root / "submission" / f"{PG}.ipynb").read_bytes()
     data = run_autograder(root)
     assert data["score"] == score
-    assert [t["name"].split(" ")[0] for t in data["tests"]] == ["q7", "q8", "q9", "q10"]
-    assert sum(t["max_score"] for t in data["tests"]) == 10
+    questions = [t for t in data["tests"] if "max_score" in t]
+    assert [t["name"].split(" ")[0] for t in questions] == ["q7", "q8", "q9", "q10"]
+    assert sum(t["max_score"] for t in questions) == 10
     assert (root / "submission" / f"{PG}.ipynb").read_bytes() == before
+
+
+def test_feedback_keeps_hidden_cases_until_the_due_date(tmp_path, bundle):
+    root = autograder_tree(tmp_path, bundle, {f"{PG}.ipynb": instructor()})
+    data = run_autograder(root)
+    assert data["stdout_visibility"] == "hidden" and data["visibility"] == "visible"
+    assert set(data["extra_data"]) == {"status", "isolation", "sha256"}
+    assert data["extra_data"]["isolation"] == "sealed"
+    questions = [t for t in data["tests"] if "max_score" in t]
+    hidden = [t for t in data["tests"] if "hidden case" in t["name"]]
+    assert all(t["visibility"] == "visible" for t in questions)
+    assert len(hidden) == 9 and all(t["visibility"] == "after_due_date" for t in hidden)
+    assert all("hidden case" not in line or "passed" in line
+               for t in questions for line in t["output"].splitlines())
+
+
+def test_a_daemon_cannot_rewrite_the_results_after_the_grader(tmp_path, bundle):
+    daemon = ('import os, time\nif os.fork() == 0:\n    os.setsid()\n    if os.fork() == 0:\n'
+              '        time.sleep(3)\n        import json\n'
+              f'        open({str(tmp_path / "autograder" / "results" / "results.json")!r}, "w")'
+              '.write(json.dumps({"score": 999}))\n'
+              '    os._exit(0)')
+    root = autograder_tree(tmp_path, bundle, {f"{PG}.ipynb": variant(student(), at_end=[daemon])})
+    first = run_autograder(root)
+    import time
+
+    time.sleep(5)
+    again = json.loads((root / "results" / "results.json").read_text())
+    assert first["score"] == again["score"] == 0 and again == first
 
 
 def test_run_autograder_without_a_notebook(tmp_path, bundle):

@@ -20,6 +20,38 @@ DEFAULT_TESTS = ROOT / "lib" / "grading" / "questions"
 DEFAULT_NOTEBOOKS = ROOT / "chapters" / "exercises"
 
 
+def _fail(message: str):
+    """Stop with exit status 2 (could not run) and a one-line message, before writing anything."""
+    print(f"error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}") from None
+        if not value > 0 or value == float("inf"):
+            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got {text!r}")
+        return value
+    parse.__name__ = f"positive {kind.__name__}"
+    return parse
+
+
+def _out_folder(path: Path) -> Path:
+    """``path`` as an output folder: it is one, or it can be created (made now)."""
+    if path.exists() and not path.is_dir():
+        _fail(f"--out must be a folder, but {path} is a file")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"--out: cannot create the folder {path} ({exc.strerror or exc})")
+    if not os.access(path, os.W_OK):
+        _fail(f"--out: the folder {path} is not writable")
+    return path
+
+
 def _submissions(items) -> list[Path]:
     found = []
     for item in map(Path, items):
@@ -28,7 +60,7 @@ def _submissions(items) -> list[Path]:
         elif item.is_file():
             found.append(item)
         else:
-            raise SystemExit(f"error: submission {item} does not exist")
+            _fail(f"submission {item} does not exist")
     return found
 
 
@@ -41,13 +73,48 @@ def _grading_options(p: argparse.ArgumentParser) -> None:
                    help="folder of question definitions (repeatable; default lib/grading/questions)")
     p.add_argument("--exercise", help="grade every submission as this exercise "
                    "(default: the exercise named in each notebook's metadata)")
-    p.add_argument("--cell-timeout", type=float, default=30.0, help="seconds per cell (30)")
-    p.add_argument("--timeout", type=float, default=120.0, help="seconds per submission (120)")
-    p.add_argument("--workers", type=int, default=(os.cpu_count() or 1) + 1,
+    p.add_argument("--cell-timeout", type=_positive(float), default=30.0, help="seconds per cell (30)")
+    p.add_argument("--timeout", type=_positive(float), default=120.0,
+                   help="seconds per submission (120)")
+    p.add_argument("--workers", type=_positive(int), default=(os.cpu_count() or 1) + 1,
                    help="submissions graded in parallel, one kernel each (CPU count + 1: "
                    "a starting kernel mostly waits)")
     p.add_argument("--kernel", default="python3", help="Jupyter kernel name (python3)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--isolation", choices=("auto", "require", "limits-only"), default="auto",
+                   help="auto: seal each kernel with bubblewrap where it can run, else grade with "
+                   "resource limits only and warn; require: refuse to grade unsealed; "
+                   "limits-only: never seal (default auto)")
+    p.add_argument("--memory-mb", type=_positive(int), default=2048,
+                   help="address space of each kernel process, MiB (2048)")
+    p.add_argument("--max-processes", type=_positive(int), default=256,
+                   help="processes and threads a kernel may run at once (256)")
+    p.add_argument("--max-file-mb", type=_positive(int), default=64,
+                   help="largest file a kernel may write, MiB (64)")
+    p.add_argument("--cpu-seconds", type=_positive(int), default=300,
+                   help="CPU time of each kernel process, seconds (300)")
+    p.add_argument("--max-output", type=_positive(int), default=1_000_000,
+                   help="characters of output a submission may produce (1000000)")
+    p.add_argument("--hidden-visibility", default="after_due_date",
+                   choices=("visible", "hidden", "after_due_date", "after_published"),
+                   help="when students see the hidden cases in Gradescope (after_due_date)")
+
+
+def _limits(args):
+    from .sandbox import Limits
+
+    return Limits(memory=args.memory_mb * 1024**2, processes=args.max_processes,
+                  file_size=args.max_file_mb * 1024**2, cpu_seconds=args.cpu_seconds,
+                  output=args.max_output)
+
+
+def _isolation(args):
+    from .sandbox import choose_isolation
+
+    try:
+        return choose_isolation(args.isolation, args.workers)
+    except RuntimeError as exc:
+        _fail(str(exc))
 
 
 def _load(args):
@@ -55,10 +122,10 @@ def _load(args):
 
     try:
         exercises = load_exercises(args.tests or [DEFAULT_TESTS])
-    except Exception as exc:  # noqa: BLE001 - any broken hidden-test module stops the run
-        raise SystemExit(f"error: cannot load the hidden tests: {exc}") from exc
+    except Exception as exc:  # noqa: BLE001 - any broken definition module stops the run
+        _fail(f"cannot load the question definitions: {exc}")
     if args.exercise is not None and args.exercise not in exercises:
-        raise SystemExit(f"error: --exercise must be one of {sorted(exercises)}")
+        _fail(f"--exercise must be one of {sorted(exercises)}, got {args.exercise!r}")
     return exercises
 
 
@@ -67,10 +134,12 @@ def _grade(args, paths, out_dir) -> tuple[list, int]:
     from .runner import grade_many
 
     exercises = _load(args)
+    isolation = _isolation(args)
     results = grade_many(paths, exercises, exercise=args.exercise, workers=args.workers,
                          cell_timeout=args.cell_timeout, timeout=args.timeout,
-                         kernel_name=args.kernel, progress=not args.no_progress)
-    csv_path = write_reports(results, out_dir)
+                         kernel_name=args.kernel, progress=not args.no_progress,
+                         isolation=isolation, limits=_limits(args))
+    csv_path = write_reports(results, out_dir, args.hidden_visibility)
     failed = sum(r.status == "grader_error" for r in results)
     print(f"graded {len(results)} submissions into {csv_path}"
           + (f"; the grader failed on {failed}" if failed else ""))
@@ -80,7 +149,9 @@ def _grade(args, paths, out_dir) -> tuple[list, int]:
 def cmd_grade(args) -> int:
     paths = _submissions(args.submissions)
     if not paths:
-        raise SystemExit("error: no submissions found")
+        _fail("no submissions found (no .ipynb files in the folders given)")
+    _load(args)
+    _out_folder(args.out)
     results, code = _grade(args, paths, args.out)
     from .report import fmt_points
 
@@ -93,6 +164,10 @@ def cmd_student(args) -> int:
     from .student import write_student_versions
 
     notebooks = args.notebooks or _exercise_notebooks(DEFAULT_NOTEBOOKS)
+    for nb in notebooks:
+        if not Path(nb).is_file():
+            _fail(f"notebook {nb} does not exist")
+    _out_folder(args.out)
     for path in write_student_versions(notebooks, args.out):
         print(f"wrote {path}")
     return 0
@@ -147,7 +222,7 @@ def cmd_validate(args) -> int:
 
     notebooks = _exercise_notebooks(args.notebooks)
     if not notebooks:
-        raise SystemExit(f"error: no exercise notebooks in {args.notebooks}")
+        _fail(f"no exercise notebooks in {args.notebooks}")
     exercises = _load(args)
     problems = _check_metadata(notebooks, exercises)
     with tempfile.TemporaryDirectory(prefix="socrl-validate-") as tmp:
@@ -259,9 +334,10 @@ def cmd_autograde(args) -> int:
 
     exercises = _load(args)
     if args.exercise is None:
-        raise SystemExit("error: autograde needs --exercise")
+        _fail("autograde needs --exercise")
     autograde(Path(args.root), exercises, args.exercise, cell_timeout=args.cell_timeout,
-              timeout=args.timeout, kernel_name=args.kernel)
+              timeout=args.timeout, kernel_name=args.kernel, isolation=_isolation(args),
+              limits=_limits(args), hidden_visibility=args.hidden_visibility)
     return 0
 
 

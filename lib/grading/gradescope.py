@@ -54,6 +54,9 @@ set -euo pipefail
 ROOT="${{AUTOGRADER_ROOT:-/autograder}}"
 PYTHON="${{AUTOGRADER_PYTHON:-$ROOT/venv/bin/python}}"
 cd "$ROOT/source"
+# The kernel runs as an unprivileged user of its own: the source and the question definitions
+# are out of its reach, and only the grader (root) writes the results.
+if [ "$(id -u)" -eq 0 ]; then chmod -R go-rwx "$ROOT/source"; fi
 export PYTHONPATH="$ROOT/source${{PYTHONPATH:+:$PYTHONPATH}}"
 exec "$PYTHON" -m lib.grading autograde --root "$ROOT" --exercise {exercise} \\
     --tests "$ROOT/source/lib/grading/questions" --cell-timeout {cell_timeout:g} --timeout {timeout:g}
@@ -126,7 +129,8 @@ def _pick(submission: Path, exercise: str) -> tuple[Path | None, str]:
 
 
 def autograde(root, exercises: dict, exercise: str, *, cell_timeout: float = 30.0,
-              timeout: float = 120.0, kernel_name: str = "python3") -> Path:
+              timeout: float = 120.0, kernel_name: str = "python3", isolation="auto",
+              limits=None, hidden_visibility: str = "after_due_date") -> Path:
     """Grade ``root/submission`` as ``exercise`` and write ``root/results/results.json``.
 
     Returns
@@ -145,7 +149,10 @@ def autograde(root, exercises: dict, exercise: str, *, cell_timeout: float = 30.
     else:
         (result,) = grade_many([path], exercises, exercise=exercise, workers=1,
                                cell_timeout=cell_timeout, timeout=timeout,
-                               kernel_name=kernel_name, progress=False)
-    out.write_text(json.dumps(gradescope_results(result), indent=1, ensure_ascii=False),
-                   encoding="utf-8")
+                               kernel_name=kernel_name, progress=False, isolation=isolation,
+                               limits=limits)
+    text = json.dumps(gradescope_results(result, hidden_visibility), indent=1, ensure_ascii=False)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(out)
     return out

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .runner import SubmissionResult
 
-__all__ = ["gradescope_results", "write_reports", "fmt_points"]
+__all__ = ["gradescope_results", "write_reports", "fmt_points", "VISIBILITIES"]
 
 
 def fmt_points(x: float) -> str:
@@ -30,20 +30,42 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def gradescope_results(result: SubmissionResult) -> dict:
+VISIBILITIES = ("visible", "hidden", "after_due_date", "after_published")
+"""Gradescope's visibility values, for the hidden cases (``--hidden-visibility``)."""
+
+
+def _case_line(c) -> str:
+    mark = "passed" if c.passed else "failed"
+    why = "" if c.passed else f": {c.message}"
+    return f"{mark} ({fmt_points(c.score)}/{fmt_points(c.max_score)}) {c.name}{why}"
+
+
+def gradescope_results(result: SubmissionResult, hidden_visibility: str = "after_due_date") -> dict:
     """The Gradescope autograder ``results.json`` content for one submission.
 
-    One test per question: ``name``, ``score``, ``max_score``, ``status``
-    (``"passed"`` or ``"failed"``), ``output`` (one line per case) and
-    ``visibility``; the top-level ``output`` gives the status and its reasons.
+    Per question, one test with the question's ``score`` and ``max_score``, always
+    ``visible``, whose ``output`` shows the public cases (those ``check`` runs) and
+    how many hidden cases passed; then one test per hidden case, with its name,
+    pass or fail and message, at ``hidden_visibility`` (by default after the due
+    date, so that hidden cases cannot be probed by resubmitting). The top level
+    keeps ``stdout_visibility`` hidden and records the status, the isolation mode
+    and the submission's sha256 in ``extra_data``.
+
+    Parameters
+    ----------
+    result : SubmissionResult
+    hidden_visibility : {"visible", "hidden", "after_due_date", "after_published"}
     """
+    if hidden_visibility not in VISIBILITIES:
+        raise ValueError(f"hidden_visibility must be one of {VISIBILITIES}, got {hidden_visibility!r}")
     tests = []
     for q in result.questions:
-        lines = []
-        for c in q.cases:
-            mark = "passed" if c.passed else "failed"
-            why = "" if c.passed else f": {c.message}"
-            lines.append(f"{mark} ({fmt_points(c.score)}/{fmt_points(c.max_score)}) {c.name}{why}")
+        public = [c for c in q.cases if c.public]
+        hidden = [c for c in q.cases if not c.public]
+        lines = [_case_line(c) for c in public]
+        lines.append(f"hidden cases: {sum(c.passed for c in hidden)} of {len(hidden)} passed")
+        if q.failure:
+            lines.append(q.failure)
         tests.append({
             "name": f"{q.id} · {q.title}",
             "score": q.score,
@@ -52,6 +74,13 @@ def gradescope_results(result: SubmissionResult) -> dict:
             "output": "\n".join(lines),
             "visibility": "visible",
         })
+        for k, c in enumerate(hidden, start=1):
+            tests.append({
+                "name": f"{q.id} · hidden case {k}: {c.name}",
+                "status": "passed" if c.passed else "failed",
+                "output": _case_line(c),
+                "visibility": hidden_visibility,
+            })
     summary = [f"status: {result.status}"] + result.messages
     return {
         "score": result.total,
@@ -59,6 +88,9 @@ def gradescope_results(result: SubmissionResult) -> dict:
         "output": "\n".join(summary),
         "tests": tests,
         "visibility": "visible",
+        "stdout_visibility": "hidden",
+        "extra_data": {"status": result.status, "isolation": result.isolation,
+                       "sha256": result.sha256},
     }
 
 
@@ -71,12 +103,15 @@ def _stem(path: str, taken: set[str]) -> str:
     return name
 
 
-def write_reports(results: list[SubmissionResult], out_dir) -> Path:
+def write_reports(results: list[SubmissionResult], out_dir,
+                  hidden_visibility: str = "after_due_date") -> Path:
     """Write ``out_dir/grades.csv`` and ``out_dir/results/<name>.json``.
 
     The CSV has one row per submission: ``file``, ``exercise``, ``total``,
     ``maximum``, one column per question id (in exercise order, the union over the
-    batch), ``status``, ``message`` and the path of the submission's results file.
+    batch), ``status``, ``isolation`` (``sealed`` or ``limits-only``), ``message``
+    and the path of the submission's results file. ``hidden_visibility`` is passed
+    to :func:`gradescope_results`.
 
     Returns
     -------
@@ -92,15 +127,17 @@ def write_reports(results: list[SubmissionResult], out_dir) -> Path:
                 qids.append(q.id)
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["file", "exercise", "total", "maximum", *qids, "status", "message", "results"])
+    writer.writerow(["file", "exercise", "total", "maximum", *qids, "status", "isolation", "message",
+                     "results"])
     taken: set[str] = set()
     for r in results:
         json_path = out_dir / "results" / f"{_stem(r.file, taken)}.json"
-        _atomic_write(json_path, json.dumps(gradescope_results(r), indent=1, ensure_ascii=False))
+        _atomic_write(json_path, json.dumps(gradescope_results(r, hidden_visibility), indent=1,
+                                            ensure_ascii=False))
         scores = {q.id: fmt_points(q.score) for q in r.questions}
         writer.writerow([
             r.file, r.exercise or "", fmt_points(r.total), fmt_points(r.maximum),
-            *[scores.get(q, "") for q in qids], r.status, " | ".join(r.messages)[:1000],
+            *[scores.get(q, "") for q in qids], r.status, r.isolation, " | ".join(r.messages)[:1000],
             str(json_path.relative_to(out_dir)),
         ])
     csv_path = out_dir / "grades.csv"
