@@ -30,11 +30,21 @@ has conditional mean zero and multiplies a reward that no longer changes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
-from ._checks import as_float_array, check_generator, check_integer
+from . import _sampling
+from ._checks import (
+    PROBABILITY_TOLERANCE,
+    as_float_array,
+    as_kernel,
+    check_discount,
+    check_distribution,
+    check_generator,
+    check_indices,
+    check_integer,
+)
+from .policies import TabularPolicy
 
 __all__ = [
     "FiniteMDP",
@@ -48,9 +58,6 @@ __all__ = [
     "discounted_visits",
     "index_dtype",
 ]
-
-_TOL = 1e-8
-
 
 def index_dtype(n: int) -> np.dtype:
     """The smallest unsigned integer type that holds the indices ``0 … n - 1``."""
@@ -97,22 +104,14 @@ class FiniteMDP:
     absorbing: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        P = as_float_array(self.P, "P")
-        if P.ndim != 3 or P.shape[0] != P.shape[2] or P.shape[0] == 0 or P.shape[1] == 0:
-            raise ValueError(f"P must have shape (S, A, S) with S, A >= 1, got shape {P.shape}")
+        P = as_kernel(self.P)
         n_s, n_a = P.shape[:2]
         r = as_float_array(self.r, "r", shape=(n_s, n_a))
         rho = as_float_array(self.rho, "rho", shape=(n_s,))
-        _check_distribution(P, "P", "each row P[s, a, :]")
-        _check_distribution(rho, "rho", "rho")
-        gamma = self.gamma
-        if isinstance(gamma, bool) or not np.isscalar(gamma) or not np.isreal(gamma):
-            raise TypeError(f"gamma must be a real number in (0, 1], got {gamma!r}")
-        gamma = float(gamma)
-        if not (0.0 < gamma <= 1.0):
-            raise ValueError(f"gamma must lie in (0, 1], got {gamma}")
+        check_distribution(rho, "rho")
+        gamma = check_discount(self.gamma)
         stay = P[np.arange(n_s), :, np.arange(n_s)]
-        absorbing = np.all(stay >= 1 - _TOL, axis=1) & np.all(r == 0, axis=1)
+        absorbing = np.all(stay >= 1 - PROBABILITY_TOLERANCE, axis=1) & np.all(r == 0, axis=1)
         for name, value in (("P", P), ("r", r), ("rho", rho), ("absorbing", absorbing)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
@@ -171,68 +170,153 @@ class FiniteMDP:
         return cls(P, r, rho / rho.sum(), gamma)
 
 
-def _check_distribution(p: np.ndarray, name: str, what: str) -> None:
-    if np.any(p < 0):
-        raise ValueError(f"{name} must hold probabilities >= 0; found the value {p.min():.3g}")
-    sums = p.sum(axis=-1)
-    worst = np.max(np.abs(sums - 1))
-    if worst > _TOL:
-        raise ValueError(f"{name}: {what} must sum to 1 (within 1e-8); one sums to {1 + worst:.10g}")
-
-
 class Trajectories:
     r"""A batch of :math:`n` trajectories :math:`\tau_H` of one horizon :math:`H`.
 
-    Build it from explicit arrays, ``Trajectories(states, actions, rewards, mask)``, or,
-    as :func:`sample_trajectories` does, from the episode lengths and the reward table
-    of a finite MDP (``lengths=`` and ``reward_table=``); then ``rewards`` and ``mask``
-    are computed when first read, so a large batch holds only its small integer arrays
-    until an estimator needs the rewards.
+    A trajectory holds :math:`H + 1` steps :math:`(s_t, a_t, r_t)` and the state :math:`s_{H+1}`
+    after the last one. The batch holds its states in one of two forms:
 
-    Attributes
+    * *indices* (:attr:`indexed` is ``True``), as a finite MDP numbers them: ``states`` of shape
+      ``(n, H + 2)`` and ``actions`` of shape ``(n, H + 1)``, both of an integer type;
+    * *vectors*, as a simulator observes them: ``states`` of shape ``(n, H + 2, k)`` and
+      ``actions`` of shape ``(n, H + 1, m)``, both float.
+
+    The constructor checks these shapes once; to build a batch from the visited states
+    :math:`s_0, \dots, s_H` alone, without :math:`s_{H+1}`, use :meth:`from_steps`.
+
+    Parameters
     ----------
-    states : numpy.ndarray, shape (n, H + 2), unsigned int
+    states : array_like, shape (n, H + 2) of int, or (n, H + 2, k) of float
         :math:`s_0, \dots, s_{H+1}`.
-    actions : numpy.ndarray, shape (n, H + 1), unsigned int
+    actions : array_like, shape (n, H + 1) of int, or (n, H + 1, m) of float
         :math:`a_0, \dots, a_H`.
-    rewards : numpy.ndarray, shape (n, H + 1), float64
-        :math:`r(s_t, a_t)`.
-    mask : numpy.ndarray, shape (n, H + 1), bool
-        ``True`` where step :math:`t` was sampled; ``False`` after the trajectory
-        entered an absorbing zero-reward state (there the state stays, the action is
-        recorded as 0 and the reward is 0).
+    rewards : array_like, shape (n, H + 1)
+        :math:`r_t = r(s_t, a_t)`, stored as float64.
+    mask : array_like of bool, shape (n, H + 1), optional
+        ``True`` where step :math:`t` was taken; ``False`` after an episode ended (there the
+        state stays, the action is 0 and the reward 0). All ``True`` by default.
+
+    Raises
+    ------
+    ValueError
+        If a shape disagrees with the others, the states and actions are not both indices or
+        both vectors, an index is negative, or a reward is not finite.
+
+    Examples
+    --------
+    >>> traj = Trajectories([[0, 1, 1]], [[1, 0]], [[0.0, 1.0]])
+    >>> traj.n, traj.horizon, traj.indexed
+    (1, 1, True)
     """
 
-    def __init__(self, states, actions, rewards=None, mask=None, *, lengths=None, reward_table=None):
-        self.states = states
-        self.actions = actions
-        if rewards is None and reward_table is None:
-            raise ValueError("Trajectories needs rewards, or a reward_table to compute them from")
-        if mask is None and lengths is None:
-            raise ValueError("Trajectories needs a mask, or the lengths of the episodes")
+    def __init__(self, states, actions, rewards, mask=None):
+        states, actions = np.asarray(states), np.asarray(actions)
+        indexed = states.ndim == 2
+        if indexed:
+            states = check_indices(states, "states", None, 2)
+            actions = check_indices(actions, "actions", None, 2)
+        elif states.ndim == 3 and actions.ndim == 3:
+            states = as_float_array(states, "states")
+            actions = as_float_array(actions, "actions")
+        else:
+            raise ValueError(
+                "states and actions must be indices of shapes (n, H + 2) and (n, H + 1), or vectors of "
+                f"shapes (n, H + 2, k) and (n, H + 1, m); got shapes {states.shape} and {actions.shape}"
+            )
+        n, steps = actions.shape[:2]
+        if states.shape[:2] != (n, steps + 1):
+            raise ValueError(
+                f"states must hold H + 2 = {steps + 1} states per trajectory to match actions of shape "
+                f"{actions.shape}, got shape {states.shape}; Trajectories.from_steps adds s_(H+1)"
+            )
+        rewards = as_float_array(rewards, "rewards", shape=(n, steps))
+        if mask is None:
+            mask = np.ones((n, steps), dtype=bool)
+        mask = np.asarray(mask)
+        if mask.dtype != bool or mask.shape != (n, steps):
+            raise ValueError(f"mask must be a bool array of shape {(n, steps)}, got {mask.dtype} {mask.shape}")
+        self._states, self._actions = states, actions
         self._rewards, self._mask = rewards, mask
-        self._lengths, self._reward_table = lengths, reward_table
+        self._lengths = self._reward_table = None
+
+    @classmethod
+    def from_steps(cls, states, actions, rewards, mask=None) -> Trajectories:
+        r"""A batch from the states :math:`s_0, \dots, s_H` of the steps, without :math:`s_{H+1}`.
+
+        The state after the last step is taken to be :math:`s_{H+1} = s_H`. Nothing in
+        :mod:`lib.gradients` reads :math:`s_{H+1}`, so the estimators are the same whatever it is.
+
+        Parameters
+        ----------
+        states : array_like, shape (n, H + 1) of int, or (n, H + 1, k) of float
+            :math:`s_0, \dots, s_H`.
+        actions, rewards, mask
+            As in :class:`Trajectories`.
+
+        Examples
+        --------
+        >>> Trajectories.from_steps([[0, 1]], [[1, 0]], [[0.0, 1.0]]).states
+        array([[0, 1, 1]])
+        """
+        states = np.asarray(states)
+        if states.ndim not in (2, 3) or states.shape[1] == 0:
+            raise ValueError(f"states must have shape (n, H + 1) or (n, H + 1, k), got shape {states.shape}")
+        return cls(np.concatenate([states, states[:, -1:]], axis=1), actions, rewards, mask)
+
+    @classmethod
+    def _sampled(cls, states: np.ndarray, actions: np.ndarray, lengths: np.ndarray, reward_table: np.ndarray):
+        """What :func:`sample_trajectories` returns: rewards and mask computed when first read.
+
+        A large batch then holds only its small integer arrays until an estimator needs the
+        rewards. The arrays come from the sampler, so they are not checked again.
+        """
+        traj = cls.__new__(cls)
+        traj._states, traj._actions = states, actions
+        traj._rewards = traj._mask = None
+        traj._lengths, traj._reward_table = lengths, reward_table
+        return traj
+
+    @property
+    def states(self) -> np.ndarray:
+        r""":math:`s_0, \dots, s_{H+1}`: shape ``(n, H + 2)`` (indices) or ``(n, H + 2, k)`` (vectors)."""
+        return self._states
+
+    @property
+    def actions(self) -> np.ndarray:
+        r""":math:`a_0, \dots, a_H`: shape ``(n, H + 1)`` (indices) or ``(n, H + 1, m)`` (vectors)."""
+        return self._actions
+
+    @property
+    def indexed(self) -> bool:
+        """Whether the states and actions are indices (``True``) or vectors (``False``)."""
+        return self._states.ndim == 2
 
     @property
     def n(self) -> int:
-        """Number of trajectories."""
-        return self.actions.shape[0]
+        """Number of trajectories :math:`n`."""
+        return self._actions.shape[0]
 
     @property
     def horizon(self) -> int:
         """The horizon :math:`H` (the last action's time index)."""
-        return self.actions.shape[1] - 1
+        return self._actions.shape[1] - 1
 
     @property
     def mask(self) -> np.ndarray:
+        r"""``True`` where step :math:`t` was taken, shape ``(n, H + 1)``, bool.
+
+        From :func:`sample_trajectories`, ``False`` after the trajectory entered an absorbing
+        zero-reward state; from :func:`~lib.training.rollout`, after the episode ended.
+        """
         if self._mask is None:
             self._mask = np.arange(self.horizon + 1)[None, :] < self._lengths[:, None]
         return self._mask
 
     @property
     def rewards(self) -> np.ndarray:
+        r"""The rewards :math:`r_t = r(s_t, a_t)`, shape ``(n, H + 1)``, float64; 0 where :attr:`mask` is ``False``."""
         if self._rewards is None:
-            r = self._reward_table[self.states[:, :-1], self.actions]
+            r = self._reward_table[self._states[:, :-1], self._actions]
             r[~self.mask] = 0.0
             self._rewards = r
         return self._rewards
@@ -242,107 +326,8 @@ def _check_horizon(horizon) -> int:
     return check_integer(horizon, "horizon", minimum=0)
 
 
-def _cdf(probs: np.ndarray) -> np.ndarray:
-    """Row-wise cumulative sums scaled so that each row ends at exactly 1.
-
-    Rows are probability vectors only to within 1e-8; without the scaling a uniform
-    draw above the last cumulative sum would land on a trailing outcome of
-    probability 0. After it, every entry from the last positive probability on is
-    exactly 1, so a draw ``u < 1`` never selects an outcome of probability 0.
-    """
-    cdf = np.cumsum(probs, axis=-1)
-    return cdf / cdf[..., -1:]
-
-
-class _StepTable(NamedTuple):
-    r"""The joint law of one step, :math:`(a, s') \sim \pi(a \mid s)\, P(s' \mid s, a)`, per state.
-
-    Row ``s`` lists the ``K`` pairs of positive probability (padded with pairs of
-    probability 0 at the end); outcome ``o = s K + j`` is the ``j``-th pair of row ``s``.
-
-    Attributes
-    ----------
-    cdf : numpy.ndarray, shape (S K,)
-        Cumulative probabilities of each row (from :func:`_cdf`), flattened.
-    guide : numpy.ndarray, shape (S G,)
-        ``guide[s G + c]`` is the first outcome of row ``s`` whose cumulative
-        probability exceeds ``c / G``: the start of the search for a draw in
-        :math:`[c/G, (c+1)/G)`.
-    cells : int
-        ``G``, a power of two, so that ``u * G`` and ``cdf * G`` are exact.
-    rounds : int
-        The largest number of cumulative probabilities strictly inside one cell:
-        that many comparisons finish every search.
-    action, next_state : numpy.ndarray, shape (S K,)
-        The pair :math:`(a, s')` of each outcome (``next_state`` as ``intp``, an index
-        into the tables).
-    """
-
-    cdf: np.ndarray
-    guide: np.ndarray
-    cells: int
-    rounds: int
-    action: np.ndarray
-    next_state: np.ndarray
-
-
-_GUIDE_ENTRIES = 1 << 20
-
-
-def _guide(cdf: np.ndarray) -> tuple[np.ndarray, int, int]:
-    """The guide table of the rows of ``cdf`` (R, K) from :func:`_cdf`: ``(guide, cells, rounds)``.
-
-    ``cells`` is a power of two of about 16 K (fewer when R is large), so ``cdf * cells``
-    is exact and ``guide[r, c] = #{j : cdf[r, j] <= c / cells}`` is a count of ceilings.
-    ``guide`` is returned flat, as indices into ``cdf.ravel()``.
-    """
-    n_rows, k = cdf.shape
-    width = 1 << (k - 1).bit_length()
-    cells = width << max(0, min(4, (_GUIDE_ENTRIES // (n_rows * width)).bit_length() - 1))
-    scaled = cdf * cells
-    offset = np.arange(n_rows)[:, None] * (cells + 1)
-    count = np.bincount((np.ceil(scaled).astype(np.intp) + offset).ravel(), minlength=n_rows * (cells + 1))
-    guide = np.cumsum(count.reshape(n_rows, cells + 1)[:, :cells], axis=1) + np.arange(n_rows)[:, None] * k
-    inside = np.floor(scaled) != scaled
-    crowded = np.bincount((np.floor(scaled).astype(np.intp) + offset)[inside], minlength=1)
-    return guide.ravel(), cells, int(crowded.max())
-
-
-def _step_table(P: np.ndarray, pi: np.ndarray) -> _StepTable:
-    """The :class:`_StepTable` of the kernel ``P`` (S, A, S) under the policy table ``pi`` (S, A)."""
-    n_s, n_a = pi.shape
-    joint = (pi[:, :, None] * P).reshape(n_s, n_a * n_s)
-    positive = joint > 0
-    k = max(int(positive.sum(axis=1).max()), 1)
-    pairs = np.argsort(~positive, axis=1, kind="stable")[:, :k]
-    cdf = _cdf(joint[np.arange(n_s)[:, None], pairs])
-    guide, cells, rounds = _guide(cdf)
-    return _StepTable(
-        cdf=cdf.ravel(),
-        guide=guide,
-        cells=cells,
-        rounds=rounds,
-        action=(pairs // n_s).astype(index_dtype(n_a)).ravel(),
-        next_state=(pairs % n_s).ravel(),
-    )
-
-
-def _draw(table: _StepTable, s: np.ndarray, u: np.ndarray) -> np.ndarray:
-    r"""Inverse-CDF sampling of one outcome per row ``s[i]`` for the uniform draw ``u[i]`` in [0, 1).
-
-    The outcome is the first ``o`` of row ``s[i]`` with ``cdf[o] > u[i]`` (exactly the
-    inverse CDF), found by starting at the guide entry of the cell of ``u[i]`` and
-    stepping past at most ``rounds`` cumulative probabilities (Chen and Asau's guide
-    table): a fixed handful of array operations whatever the number of outcomes.
-    """
-    o = table.guide.take(s * table.cells + (u * table.cells).astype(np.intp))
-    for _ in range(table.rounds):
-        o += u >= table.cdf.take(o)
-    return o
-
-
 def sample_trajectories(
-    mdp: FiniteMDP, policy, theta, horizon: int, n: int, rng: np.random.Generator
+    mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int, n: int, rng: np.random.Generator
 ) -> Trajectories:
     r"""Sample :math:`n` trajectories :math:`\tau_H \sim p_\theta` at once.
 
@@ -356,8 +341,8 @@ def sample_trajectories(
     Parameters
     ----------
     mdp : FiniteMDP
-    policy : a discrete policy from :mod:`lib.policies`
-        Provides ``probs(theta)`` of shape ``(S, A)``.
+    policy : TabularPolicy
+        A discrete policy of :mod:`lib.policies`; only its table ``probs(theta)`` is read.
     theta : numpy.ndarray, shape ``policy.shape``
     horizon : int
         :math:`H \ge 0`.
@@ -372,12 +357,12 @@ def sample_trajectories(
     horizon = _check_horizon(horizon)
     n = check_integer(n, "n", minimum=1)
     rng = check_generator(rng)
-    table = _step_table(mdp.P, _policy_table(mdp, policy, theta))
+    table = _sampling.step_table(mdp.P, _policy_table(mdp, policy, theta))
     # Time-major buffers: every step writes contiguous rows. The results are their transposes (views).
     states = np.empty((horizon + 2, n), dtype=index_dtype(mdp.n_states))
     actions = np.zeros((horizon + 1, n), dtype=index_dtype(mdp.n_actions))
     lengths = np.full(n, horizon + 1, dtype=np.intp)
-    s = np.searchsorted(_cdf(mdp.rho), rng.random(n), side="right")
+    s = np.searchsorted(_sampling.scaled_cdf(mdp.rho), rng.random(n), side="right")
     states[0] = s
     live = np.flatnonzero(~mdp.absorbing[s])
     lengths[mdp.absorbing[s]] = 0
@@ -387,7 +372,7 @@ def sample_trajectories(
         if live.size == 0:
             states[t + 2:] = states[t + 1]
             break
-        o = _draw(table, s, rng.random(live.size))
+        o = _sampling.draw(table, s, rng.random(live.size))
         actions[t, live] = table.action.take(o)
         s = table.next_state.take(o)
         states[t + 1, live] = s
@@ -396,10 +381,10 @@ def sample_trajectories(
             lengths[live[stopped]] = t + 1
             keep = ~stopped
             live, s = live[keep], s[keep]
-    return Trajectories(states.T, actions.T, lengths=lengths, reward_table=mdp.r)
+    return Trajectories._sampled(states.T, actions.T, lengths, mdp.r)
 
 
-def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
+def _policy_table(mdp: FiniteMDP, policy: TabularPolicy, theta) -> np.ndarray:
     pi = policy.probs(theta)
     if pi.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(
@@ -410,23 +395,18 @@ def _policy_table(mdp: FiniteMDP, policy, theta) -> np.ndarray:
 
 
 def _check_indices(arr, name: str, upper: int, ndim: int) -> np.ndarray:
-    arr = np.asarray(arr)
-    if arr.ndim != ndim or not np.issubdtype(arr.dtype, np.integer):
-        raise ValueError(f"{name} must be an integer array with {ndim} dimensions, got {arr.dtype} {arr.shape}")
-    if arr.size and (arr.min() < 0 or arr.max() >= upper):
-        raise ValueError(f"{name} must hold indices in 0 … {upper - 1}")
-    return arr.astype(np.intp)
+    return check_indices(arr, name, upper, ndim).astype(np.intp)
 
 
 def trajectory_probability(
-    mdp: FiniteMDP, policy, theta, states, actions, log: bool = False, mask=None
+    mdp: FiniteMDP, policy: TabularPolicy, theta, states, actions, log: bool = False, mask=None
 ) -> np.ndarray:
     r"""Fact 1: :math:`p_\theta(\tau_H) = \rho(s_0) \prod_{t=0}^{H} \pi_\theta(a_t \mid s_t) P(s_{t+1} \mid s_t, a_t)`.
 
     Parameters
     ----------
     mdp : FiniteMDP
-    policy : a discrete policy from :mod:`lib.policies`
+    policy : TabularPolicy
     theta : numpy.ndarray, shape ``policy.shape``
     states : array_like of int, shape (n, H + 2)
     actions : array_like of int, shape (n, H + 1)
@@ -463,7 +443,7 @@ def trajectory_probability(
     return logp if log else np.exp(logp)
 
 
-def _policy_kernel(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarray]:
+def _policy_kernel(mdp: FiniteMDP, policy: TabularPolicy, theta) -> tuple[np.ndarray, np.ndarray]:
     r"""The policy table ``pi`` (S, A) and the state kernel ``P_pi`` (S, S).
 
     :math:`P_\pi(s, s') = \sum_a \pi_\theta(a \mid s) P(s' \mid s, a)`.
@@ -472,7 +452,7 @@ def _policy_kernel(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarra
     return pi, np.einsum("sa,sax->sx", pi, mdp.P)
 
 
-def state_distributions(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarray:
+def state_distributions(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int) -> np.ndarray:
     r"""The marginals :math:`d_t(s) = \Pr(s_t = s)` for :math:`t = 0, \dots, H`.
 
     :math:`d_0 = \rho` and :math:`d_{t+1}(s') = \sum_{s, a} d_t(s)\, \pi_\theta(a \mid s)\, P(s' \mid s, a)`.
@@ -490,7 +470,7 @@ def state_distributions(mdp: FiniteMDP, policy, theta, horizon: int) -> np.ndarr
     return d
 
 
-def policy_values(mdp: FiniteMDP, policy, theta, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+def policy_values(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     r"""Finite-horizon values of a fixed policy by backward recursion.
 
     With :math:`V_{H+1} = 0` and, for :math:`t = H, \dots, 0`,
@@ -527,7 +507,7 @@ def _discounted(mdp: FiniteMDP) -> None:
         )
 
 
-def discounted_values(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.ndarray]:
+def discounted_values(mdp: FiniteMDP, policy: TabularPolicy, theta) -> tuple[np.ndarray, np.ndarray]:
     r"""Infinite-horizon values of a fixed policy, for :math:`\gamma < 1`, by one linear solve.
 
     .. math::
@@ -555,7 +535,7 @@ def discounted_values(mdp: FiniteMDP, policy, theta) -> tuple[np.ndarray, np.nda
     return V, mdp.r + mdp.gamma * mdp.P @ V
 
 
-def discounted_visits(mdp: FiniteMDP, policy, theta) -> np.ndarray:
+def discounted_visits(mdp: FiniteMDP, policy: TabularPolicy, theta) -> np.ndarray:
     r"""Discounted state visits :math:`d^\gamma(s) = \sum_{t \ge 0} \gamma^t \Pr(s_t = s)`, :math:`s_0 \sim \rho`.
 
     :math:`d^\gamma = (I - \gamma P_\pi^\top)^{-1} \rho`, for :math:`\gamma < 1`; it sums to
@@ -570,7 +550,7 @@ def discounted_visits(mdp: FiniteMDP, policy, theta) -> np.ndarray:
     return np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi.T, mdp.rho)
 
 
-def expected_return(mdp: FiniteMDP, policy, theta, horizon: int | None) -> float:
+def expected_return(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int | None) -> float:
     r"""The exact objective :math:`J_H(\pi_\theta) = \mathbb E[\sum_{t=0}^{H} \gamma^t r(s_t, a_t)] = \rho^\top V_0`.
 
     Computed by the backward recursion of :func:`policy_values` in

@@ -10,7 +10,7 @@ import pytest
 from grading_support import EXERCISES, ROOT, TESTS, instructor
 
 from lib.grading import check
-from lib.grading.public import PUBLIC_IDS, public_question
+from lib.grading.public import public_question, question_ids
 from lib.grading.spec import load_exercises
 from lib.grading.student import strip_solutions, student_notebook
 
@@ -59,16 +59,18 @@ def test_make_student_writes_every_notebook(tmp_path):
 
 def test_public_checks_exist_for_every_graded_question():
     graded = {q.id: q for e in load_exercises(TESTS).values() for q in e.questions}
-    assert set(PUBLIC_IDS) == set(graded)
-    for qid in PUBLIC_IDS:
-        assert public_question(qid).target == graded[qid].target
+    assert set(question_ids()) == set(graded)
+    for qid in question_ids():
+        assert public_question(qid) is not None and public_question(qid).public
 
 
 def test_check_reports_pass_fail_and_errors_without_raising(capsys):
     from lib.pendulum import euler_step
 
     check("q1", euler_step)
-    assert "3 of 3 public checks passed — passed" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "3 of 3 public checks passed — FAILED" in out and "lib.pendulum" in out
+    assert "would score 0" in out
 
     check("q1", lambda s, delta, m=1.0, g=9.81: np.asarray(s) + 1)
     out = capsys.readouterr().out
@@ -88,14 +90,26 @@ def test_check_reports_pass_fail_and_errors_without_raising(capsys):
     assert "Traceback" not in out and "no question 'nope'" in out
 
 
-def test_solutions_pass_their_public_checks(capsys):
+def test_check_says_at_once_when_the_answer_is_the_library_own(capsys):
     from lib import gradients, pendulum
 
     check("q1", pendulum.euler_step)
     check("q3", lambda s, d, sig, m=1.0, g=9.81: pendulum.step_distribution(s, d, sig, m, g))
     check("q9", gradients.reward_to_go)
     out = capsys.readouterr().out
-    assert out.count("— passed") == 3, out
+    assert out.count("public checks passed — FAILED") == 3, out
+    assert "lib.pendulum" in out and "lib.gradients" in out and out.count("would score 0") == 3
+
+
+def test_an_own_answer_that_passes_is_not_flagged(capsys):
+    def euler_step(s, delta, m=1.0, g=9.81):
+        s = np.asarray(s, dtype=float)
+        return np.stack([s[..., 0] + delta * s[..., 1], s[..., 1] + delta * m * g * np.sin(s[..., 0])],
+                        axis=-1)
+
+    check("q1", euler_step)
+    out = capsys.readouterr().out
+    assert "3 of 3 public checks passed — passed" in out and "would score 0" not in out
 
 
 def test_instructor_notebook_metadata():

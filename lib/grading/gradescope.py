@@ -54,9 +54,12 @@ set -euo pipefail
 ROOT="${{AUTOGRADER_ROOT:-/autograder}}"
 PYTHON="${{AUTOGRADER_PYTHON:-$ROOT/venv/bin/python}}"
 cd "$ROOT/source"
+# The kernel runs as an unprivileged user of its own: the source and the question definitions
+# are out of its reach, and only the grader (root) writes the results.
+if [ "$(id -u)" -eq 0 ]; then chmod -R go-rwx "$ROOT/source"; fi
 export PYTHONPATH="$ROOT/source${{PYTHONPATH:+:$PYTHONPATH}}"
 exec "$PYTHON" -m lib.grading autograde --root "$ROOT" --exercise {exercise} \\
-    --tests "$ROOT/source/tests/grading" --cell-timeout {cell_timeout:g} --timeout {timeout:g}
+    --tests "$ROOT/source/lib/grading/questions" --cell-timeout {cell_timeout:g} --timeout {timeout:g}
 """
 
 
@@ -70,7 +73,7 @@ def build_bundle(exercise: str, out_dir, *, tests=None, cell_timeout: float = 30
         The exercise (the stem of its notebook and of its hidden-test file).
     out_dir : str or Path
     tests : list of Path, optional
-        Folders searched for ``<exercise>.py``; ``tests/grading`` by default.
+        Folders searched for ``<exercise>.py``; ``lib/grading/questions`` by default.
     cell_timeout, timeout : float
         Seconds per cell and per submission, written into ``run_autograder``.
 
@@ -79,7 +82,7 @@ def build_bundle(exercise: str, out_dir, *, tests=None, cell_timeout: float = 30
     Path
         The zip file.
     """
-    folders = [Path(t) for t in (tests or [ROOT / "tests" / "grading"])]
+    folders = [Path(t) for t in (tests or [ROOT / "lib" / "grading" / "questions"])]
     hidden = next((f / f"{exercise}.py" for f in folders if (f / f"{exercise}.py").is_file()), None)
     if hidden is None:
         raise ValueError(f"exercise must name a hidden-test file <exercise>.py in {folders}, "
@@ -98,9 +101,12 @@ def build_bundle(exercise: str, out_dir, *, tests=None, cell_timeout: float = 30
         add(zf, "setup.sh", SETUP_SH, executable=True)
         add(zf, "run_autograder", RUN_AUTOGRADER.format(
             exercise=exercise, cell_timeout=cell_timeout, timeout=timeout), executable=True)
+        questions = ROOT / "lib" / "grading" / "questions"
         for path in sorted((ROOT / "lib").rglob("*.py")):
+            if path.parent == questions and path.name != "__init__.py":
+                continue
             add(zf, str(path.relative_to(ROOT)), path.read_text(encoding="utf-8"))
-        add(zf, f"tests/grading/{exercise}.py", hidden.read_text(encoding="utf-8"))
+        add(zf, f"lib/grading/questions/{exercise}.py", hidden.read_text(encoding="utf-8"))
         for name in ("pyproject.toml", "constraints.txt"):
             add(zf, name, (ROOT / name).read_text(encoding="utf-8"))
         readme = ROOT / "README.md"
@@ -123,7 +129,8 @@ def _pick(submission: Path, exercise: str) -> tuple[Path | None, str]:
 
 
 def autograde(root, exercises: dict, exercise: str, *, cell_timeout: float = 30.0,
-              timeout: float = 120.0, kernel_name: str = "python3") -> Path:
+              timeout: float = 120.0, kernel_name: str = "python3", isolation="auto",
+              limits=None, hidden_visibility: str = "after_due_date") -> Path:
     """Grade ``root/submission`` as ``exercise`` and write ``root/results/results.json``.
 
     Returns
@@ -142,7 +149,10 @@ def autograde(root, exercises: dict, exercise: str, *, cell_timeout: float = 30.
     else:
         (result,) = grade_many([path], exercises, exercise=exercise, workers=1,
                                cell_timeout=cell_timeout, timeout=timeout,
-                               kernel_name=kernel_name, progress=False)
-    out.write_text(json.dumps(gradescope_results(result), indent=1, ensure_ascii=False),
-                   encoding="utf-8")
+                               kernel_name=kernel_name, progress=False, isolation=isolation,
+                               limits=limits)
+    text = json.dumps(gradescope_results(result, hidden_visibility), indent=1, ensure_ascii=False)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(out)
     return out
