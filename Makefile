@@ -16,19 +16,35 @@ STAMP := $(VENV)/.installed
 LAB_STAMP := $(VENV)/.installed-lab
 BUILD := _build
 JB_FLAGS := -W -n --keep-going
+# The notebooks the book executes, and how their volatile metadata (per-cell execution timestamps)
+# is stripped: outputs, execution counts and cell ids stay, as nbval and the book need them.
+NOTEBOOKS := $(wildcard chapters/*.ipynb chapters/exercises/*.ipynb)
+STRIP := $(BIN)/nbstripout --keep-output --keep-count --keep-id
+# The repository the book lives in is set in one place, `repository` in _config.yml: the launch
+# buttons read it there, and `make colab` writes it into the notebooks' first (Colab) cell.
+REPOSITORY_URL := $(shell sed -n '/^repository:/,/^[^ ]/s/^  url: *//p' _config.yml)
+REPOSITORY_BRANCH := $(shell sed -n '/^repository:/,/^[^ ]/s/^  branch: *//p' _config.yml)
+# The fast inner loop: every test but the slow groups that tests/conftest.py marks.
+UNIT_MARKS := not (book or browser or grader or notebooks or lab or bench)
+# JupyterLab refuses to start as root without --allow-root (a container, WSL, a cloud VM).
+LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root)
+LAB_FLAGS ?=
 # axe-core (the accessibility engine of the browser test), from the npm registry, pinned.
 AXE_VERSION := 4.14.1
 AXE := $(BUILD)/vendor/axe-core-$(AXE_VERSION)/node_modules/axe-core/axe.min.js
 
 help:
 	@echo "make book     build the HTML book into $(BUILD)/html"
-	@echo "make test     run unit tests, notebook tests (nbval), the strict book build and the browser test"
+	@echo "make unit     run the lib unit tests alone (well under a minute)"
+	@echo "make test     lint, then unit tests, notebook tests (nbval), the strict book build, the browser and lab tests"
 	@echo "make pdf      print the built book, in table-of-contents order, to $(BUILD)/book.pdf"
 	@echo "make lab      start JupyterLab on chapters/"
 	@echo "make student  write the student version of the exercises to $(BUILD)/student"
 	@echo "make grade    grade SUBMISSIONS=... into $(BUILD)/grades"
 	@echo "make bench    measure performance into $(BUILD)/bench"
-	@echo "make lint     ruff"
+	@echo "make lint     ruff on lib, tests, benchmarks and the notebooks; no volatile notebook metadata"
+	@echo "make strip    strip volatile metadata (execution timestamps) from the notebooks, keeping outputs"
+	@echo "make colab    write the first cell (installs the package on Colab only) for the configured repository"
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -n "$(PYTHON)" || { echo "make: no Python >= 3.11.5 found (tried $(PYTHON_CANDIDATES)); set PYTHON=..."; exit 1; }
@@ -61,7 +77,10 @@ book: $(STAMP)
 	rm -rf $(BUILD)/staging; \
 	echo "Built in $$(( $$(date +%s) - start )) s. Open $(CURDIR)/$(BUILD)/html/index.html"
 
-test: $(STAMP) system-packages $(AXE)
+unit: $(STAMP)
+	$(BIN)/python -m pytest tests -m "$(UNIT_MARKS)" -p no:cacheprovider -q
+
+test: $(STAMP) $(LAB_STAMP) lint system-packages $(AXE)
 	AXE_CORE_JS=$(AXE) $(BIN)/python -m pytest tests chapters --nbval --nbval-sanitize-with tests/nbval_sanitize.cfg \
 		--nbval-current-env -p no:cacheprovider
 
@@ -80,12 +99,19 @@ pdf: book system-packages
 	$(BIN)/python tests/browser_utils.py pdf $(BUILD)/html $(BUILD)/book.pdf
 
 lint: $(STAMP)
-	$(BIN)/ruff check lib tests benchmarks
+	$(BIN)/ruff check lib tests benchmarks tools chapters
+	@$(STRIP) --verify $(NOTEBOOKS) || { echo "make: notebooks carry volatile metadata; run make strip"; exit 1; }
+
+strip: $(STAMP)
+	$(STRIP) $(NOTEBOOKS)
+
+colab: $(STAMP)
+	$(BIN)/python tools/colab.py "$(REPOSITORY_URL)" "$(REPOSITORY_BRANCH)" $(NOTEBOOKS)
 
 lab: $(LAB_STAMP)
-	$(BIN)/jupyter lab --notebook-dir=chapters
+	$(BIN)/jupyter lab --notebook-dir=chapters $(LAB_ROOT) $(LAB_FLAGS)
 
-.PHONY: help install book test pdf lint lab constraints system-packages
+.PHONY: help install book unit test pdf lint strip colab lab constraints system-packages
 
 # The exercises: student version, grading a folder, Gradescope bundles (chapters/exercises/README.md).
 SUBMISSIONS ?= submissions

@@ -24,9 +24,11 @@ parse:
 bibtex_bibfiles:
   - references.bib
 
-# The public repository the launch buttons point at. Placeholder until the book has a public
-# home: replace your-org/socrl-book with the real owner/name (Binder and Colab read the
-# notebooks from there, on the branch below).
+# The public repository of the book: the one place its address is set. The Binder and Colab
+# buttons open the notebooks from there, on the branch below, and each notebook's first cell
+# installs the package from there on Colab (`make colab` rewrites that cell from these two lines;
+# tests/test_launch.py checks that they agree). Placeholder until the book has a public home:
+# replace your-org/socrl-book with the real owner/name, then run `make colab`.
 repository:
   url: https://github.com/your-org/socrl-book
   path_to_book: ""
@@ -37,12 +39,15 @@ html:
   use_issues_button: false
   home_page_in_navbar: false
 
-# Launch buttons on every notebook page (Binder reads binder/requirements.txt and binder/postBuild).
+# Launch buttons on every notebook page (Binder reads binder/requirements.txt and binder/runtime.txt).
 # The download button (.ipynb and .md source, print to PDF) is the theme's default, on every page.
+# A class's own JupyterHub gets a button too: set jupyterhub_url (README: "Running the notebooks
+# on a JupyterHub"); the button opens the notebook through nbgitpuller.
 launch_buttons:
   notebook_interface: jupyterlab
   binderhub_url: https://mybinder.org
   colab_url: https://colab.research.google.com
+  # jupyterhub_url: https://hub.example.edu
 
 latex:
   latex_documents:

@@ -84,8 +84,31 @@ def _start_build() -> dict:
             "docnames": toc_docnames(BOOK_ROOT), "started": time.perf_counter()}
 
 
+# The slow groups, by where a test lives or what it uses; `make unit` leaves them all out
+# (`pytest -m "not (book or browser or grader or notebooks or lab or bench)"`).
+_GROUP_OF_FILE = {"test_browser.py": "browser", "test_lab.py": "lab", "test_benchmarks.py": "bench"}
+
+
+def pytest_itemcollected(item: pytest.Item) -> None:
+    """Mark each test with its slow group, so that ``-m`` can select or leave out a group."""
+    name = item.path.name
+    if item.path.suffix == ".ipynb":
+        item.add_marker("notebooks")
+    elif name in _GROUP_OF_FILE:
+        item.add_marker(_GROUP_OF_FILE[name])
+    elif name.startswith("test_grading"):
+        item.add_marker("grader")
+    if "built_book" in getattr(item, "fixturenames", ()):
+        item.add_marker("book")
+
+
+@pytest.hookimpl(trylast=True)
 def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list) -> None:
-    """Run the tests of the built book last and start the build now, so it overlaps the rest."""
+    """Run the tests of the built book last and start the build now, so it overlaps the rest.
+
+    It runs after ``-m`` and ``-k`` have deselected tests, so a session without book tests
+    builds nothing.
+    """
     uses_book = {id(item) for item in items if "built_book" in getattr(item, "fixturenames", ())}
     if not uses_book:
         return
