@@ -6,6 +6,10 @@ and writes ``table.md``, ``results.json`` and the plots into ``--out``; a full r
 appendix page includes. Every figure is measured against a reference in the same
 run; a ratio is the median of the ratios of several paired repeats.
 
+The rows measure; they assert nothing (what the library computes is checked by the unit
+tests). Each row records its numbers in ``details`` (``results.json``), and
+``benchmarks/plots.py`` draws the figures from those numbers alone.
+
 Rows (one function each):
 
 1. ``row_sampling``      episodes per second of :func:`lib.sample_trajectories` on
@@ -46,6 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import lib  # noqa: E402
+from benchmarks import plots  # noqa: E402
 from lib import FiniteMDP, SoftmaxPolicy  # noqa: E402
 
 HORIZON = 100
@@ -79,12 +84,11 @@ class Line:
 
 @dataclass
 class RowResult:
-    """The lines, raw numbers, checks and figure files one row produced."""
+    """The lines, raw numbers (what the figures are drawn from) and notes one row produced."""
 
     lines: list[Line] = field(default_factory=list)
     details: dict = field(default_factory=dict)
     checks: list[str] = field(default_factory=list)
-    figures: list[str] = field(default_factory=list)
 
 
 def _timed(fn: Callable, *args, **kwargs) -> tuple[float, object]:
@@ -95,22 +99,6 @@ def _timed(fn: Callable, *args, **kwargs) -> tuple[float, object]:
 
 def _rate(x: float) -> str:
     return f"{x:,.0f}"
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    lib.plotting.use_book_style()
-    return plt
-
-
-def _save(fig, cfg: Config, name: str, result: RowResult) -> None:
-    fig.savefig(cfg.out / name)
-    _plt().close(fig)
-    result.figures.append(name)
 
 
 # --------------------------------------------------------------------------- environments
@@ -212,31 +200,12 @@ def row_sampling(cfg: Config) -> RowResult:
     res.details["gym_episodes_per_s"] = gym_rate
     exact_success = lib.expected_return(FiniteMDP(mdp.P, mdp.r, mdp.rho, 1.0), policy, theta, HORIZON)
     d = lib.state_distributions(mdp, policy, theta, HORIZON)
-    exact_length = float(d[:, ~mdp.absorbing].sum())
-    means = {}
-    for name, returns, lengths in (("library", lib_success, lib_lengths), ("Gymnasium", gym_success, gym_lengths)):
-        for label, samples, exact in (("return", returns, exact_success), ("length", lengths, exact_length)):
-            x = np.concatenate(samples).astype(float)
-            means[name, label] = x.mean()
-            sd = np.sqrt(exact * (1 - exact)) if label == "return" else x.std()
-            assert abs(x.mean() - exact) < 5 * sd / np.sqrt(x.size) + 1e-9, (name, label, x.mean(), exact)
-    res.checks.append(
-        f"check passed: both samplers have the exact mean undiscounted return {exact_success:.4f} (the "
-        f"probability of reaching the goal; its standard error from the exact Bernoulli variance) and the "
-        f"exact mean episode length {exact_length:.3f} within 5 standard errors: "
-        f"library {means['library', 'return']:.4f} and {means['library', 'length']:.3f}, "
-        f"Gymnasium {means['Gymnasium', 'return']:.4f} and {means['Gymnasium', 'length']:.3f}")
-    res.details.update(exact_success=exact_success, exact_length=exact_length,
-                       means={" ".join(k): float(v) for k, v in means.items()})
-    plt = _plt()
-    fig, ax = plt.subplots()
-    labels = [f"lib, batch {n:,}" for n in batches] + ["Gymnasium loop"]
-    values = [np.median(lib_rates[n]) for n in batches] + [gym_rate]
-    ax.bar(labels, values, color=[lib.plotting.PALETTE[0]] * len(batches) + [lib.plotting.PALETTE[1]])
-    ax.set_yscale("log")
-    ax.set_ylabel("episodes per second")
-    ax.set_title(f"Sampling slippery FrozenLake-v1, H = {HORIZON}")
-    _save(fig, cfg, "sampling.png", res)
+    means = {f"{name} {label}": float(np.concatenate(samples).astype(float).mean())
+             for name, returns, lengths in (("library", lib_success, lib_lengths),
+                                            ("Gymnasium", gym_success, gym_lengths))
+             for label, samples in (("return", returns), ("length", lengths))}
+    res.details.update(batches=list(batches), horizon=HORIZON, exact_success=exact_success,
+                       exact_length=float(d[:, ~mdp.absorbing].sum()), means=means)
     return res
 
 
@@ -287,7 +256,7 @@ def row_accuracy(cfg: Config) -> RowResult:
             sq = np.sum((est[name] - exact) ** 2, axis=(1, 2))
             errors[name].append(float(np.sqrt(sq.mean()) / np.linalg.norm(exact)))
     slopes = {name: float(np.polyfit(np.log(sizes), np.log(errors[name]), 1)[0]) for name in names}
-    res.details.update(sizes=sizes, errors=errors, slopes=slopes)
+    res.details.update(sizes=sizes, errors=errors, slopes=slopes, horizon=HORIZON)
     for name in names:
         e = dict(zip(sizes, errors[name], strict=True))
         res.lines.append(Line(
@@ -295,17 +264,6 @@ def row_accuracy(cfg: Config) -> RowResult:
             f"{e[sizes[0]]:.3f} … {e[sizes[-1]]:.4f}",
             "exact gradient", f"slope {slopes[name]:.3f}", "slope −0.5 ± 0.1",
             abs(slopes[name] + 0.5) <= 0.1))
-    plt = _plt()
-    fig, ax = plt.subplots()
-    for name in names:
-        ax.loglog(sizes, errors[name], "o-", label=f"{name} (slope {slopes[name]:.2f})")
-    ref = np.array(sizes, float)
-    ax.loglog(ref, errors[names[0]][0] * np.sqrt(sizes[0] / ref), ":", color="0.4", label=r"$\propto N^{-1/2}$")
-    ax.set_xlabel("trajectories N")
-    ax.set_ylabel(r"$\|\hat g - \nabla J_H\| \,/\, \|\nabla J_H\|$ (RMS)")
-    ax.set_title(f"REINFORCE error on the grid, p = 0.2, H = {HORIZON}")
-    ax.legend()
-    _save(fig, cfg, "accuracy.png", res)
     return res
 
 
@@ -330,25 +288,28 @@ def evaluation_points(env_name: str, mdp: FiniteMDP, cfg: Config) -> dict[str, t
 
 
 def row_variance(cfg: Config) -> RowResult:
-    """Row 3: total variance :math:`\\operatorname{tr} \\operatorname{Cov}(\\hat g)` of four estimators at equal N."""
+    """Row 3: total variance :math:`\\operatorname{tr} \\operatorname{Cov}(\\hat g)` of four estimators at equal N.
+
+    Also recorded, not asserted (the unit tests check unbiasedness exactly): the squared distance
+    of the mean of the estimates from the exact gradient, in units of its expected size
+    :math:`\\operatorname{tr} \\operatorname{Cov} / M`.
+    """
     res = RowResult()
     n, repeats = (20, 30) if cfg.quick else (100, 300)
     names = list(ESTIMATORS)
     rng = np.random.default_rng(cfg.seed + 3)
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=lib.plotting.WIDE)
-    worst = 0.0
-    for ax, (env_name, mdp) in zip(axes, environments().items(), strict=True):
+    envs = environments()
+    res.details.update(n=n, repeats=repeats, estimators=names, environments=list(envs))
+    for env_name, mdp in envs.items():
         policy = SoftmaxPolicy(mdp.n_states, mdp.n_actions)
-        for j, (point, (theta, frac)) in enumerate(evaluation_points(env_name, mdp, cfg).items()):
+        points = evaluation_points(env_name, mdp, cfg)
+        res.details["points"] = list(points)
+        for point, (theta, frac) in points.items():
             exact = lib.exact_policy_gradient(mdp, policy, theta, HORIZON)
             est = _gradient_estimates(mdp, policy, theta, n, repeats, names, rng)
             total = {name: float(est[name].var(axis=0, ddof=1).sum()) for name in names}
-            for name in names:
-                gap = float(np.sum((est[name].mean(axis=0) - exact) ** 2) / (total[name] / repeats))
-                worst = max(worst, gap)
-                if not cfg.quick:
-                    assert gap < 4, (env_name, point, name, gap)
+            gap = {name: float(np.sum((est[name].mean(axis=0) - exact) ** 2) / (total[name] / repeats))
+                   for name in names}
             base = total[names[0]]
             for name in names[1:]:
                 ratio = base / total[name]
@@ -357,28 +318,14 @@ def row_variance(cfg: Config) -> RowResult:
                     "3", f"Variance, {env_name}, {point} (J = {frac:.0%} of J*), N = {n}: {name}",
                     f"{total[name]:.3g}", f"{base:.3g} (lecture's)", f"{ratio:.1f}× lower",
                     "≥ 5×" if baseline else "", (ratio >= 5) if baseline else None))
-            res.details[f"{env_name} {point}"] = {"J/J*": frac, "total_variance": total}
-            x = np.arange(len(names)) + (j - 0.5) * 0.4
-            ax.bar(x, [total[k] / base for k in names], width=0.4, label=f"{point} ({frac:.0%} of J*)",
-                   color=lib.plotting.PALETTE[j])
-        ax.set_xticks(range(len(names)), ["total\nreturn", "reward-\nto-go", "+ mean\nbaseline",
-                                          "+ value\nbaseline"])
-        ax.set_ylim(0, 1.35)
-        ax.set_title(f"{env_name}, N = {n}")
-        ax.legend(loc="upper right")
-    axes[0].set_ylabel("total variance / lecture's")
-    _save(fig, cfg, "variance.png", res)
-    res.checks.append(
-        f"check passed: every estimator is unbiased: at each policy the squared distance of the mean of "
-        f"{repeats} estimates from exact_policy_gradient is at most {worst:.2f} times its expected size "
-        "tr Cov / M (bound 4)")
+            res.details[f"{env_name} {point}"] = {"J/J*": frac, "total_variance": total, "mean_gap": gap}
     return res
 
 
 def optimal_value(mdp: FiniteMDP) -> tuple[float, float]:
     """:math:`J^*_H = \\rho^\\top V_0` by backward recursion over :math:`H + 1` stages, and :math:`\\rho^\\top V^*`."""
-    V, _ = lib.backward_recursion(mdp.P, mdp.r, HORIZON + 1, gamma=mdp.gamma)
-    V_inf, _, _ = lib.value_iteration(mdp.P, mdp.r, mdp.gamma)
+    V, _ = lib.backward_recursion(mdp, HORIZON + 1)
+    V_inf, _, _ = lib.value_iteration(mdp)
     return float(mdp.rho @ V[0]), float(mdp.rho @ V_inf)
 
 
@@ -427,19 +374,16 @@ def row_efficiency(cfg: Config) -> RowResult:
     budget = 2_000 if cfg.quick else 20_000
     estimators = {"lecture": ESTIMATORS["total return (lecture)"],
                   "improved": ESTIMATORS["reward-to-go + mean baseline"]}
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=lib.plotting.WIDE)
-    for ax, (env_name, mdp) in zip(axes, environments().items(), strict=True):
+    curves = {}
+    for env_name, mdp in environments().items():
         target, v_inf = optimal_value(mdp)
-        assert target <= v_inf + 1e-9
-        res.checks.append(f"check passed: {env_name}: J*_H = {target:.4f} from backward_recursion "
-                          f"≤ ρᵀV* = {v_inf:.4f} from value_iteration")
+        res.details[f"{env_name} optimal"] = {"J*_H": target, "rho V*": v_inf}
         n_episodes, step_size = TRAINING[env_name]
-        for colour, (est_name, kwargs) in zip(lib.plotting.PALETTE, estimators.items(), strict=False):
+        curves[env_name] = {}
+        for est_name, kwargs in estimators.items():
             runs = [train_until(mdp, kwargs, n_episodes, step_size, s, target, budget) for s in seeds]
-            for i, run in enumerate(runs):
-                ax.plot(run["curve"][0][1:], run["curve"][1][1:], color=colour, alpha=0.6, lw=1,
-                        label=f"{est_name} estimator" if i == 0 else None)
+            curves[env_name][est_name] = [[[float(v) for v in run["curve"][0]], [float(v) for v in run["curve"][1]]]
+                                          for run in runs]
             for q in (0.9, 0.95):
                 eps = [r["reached"][q][0] if r["reached"][q] else np.inf for r in runs]
                 secs = [r["reached"][q][1] if r["reached"][q] else np.inf for r in runs]
@@ -455,14 +399,7 @@ def row_efficiency(cfg: Config) -> RowResult:
                     "< 20,000 episodes, < 5 s" if aim else "",
                     (med_eps < 20_000 and med_s < 5) if aim else None))
                 res.details[f"{env_name} {est_name} {q}"] = {"episodes": eps, "seconds": secs}
-        ax.axhline(0.95, color="0.4", ls=":", lw=1)
-        ax.axhline(0.9, color="0.4", ls="--", lw=1)
-        ax.set_xscale("log")
-        ax.set_xlabel("episodes")
-        ax.set_title(env_name)
-    axes[0].set_ylabel(r"$J_H(\pi_\theta) / J^*_H$")
-    axes[0].legend(loc="lower right")
-    _save(fig, cfg, "efficiency.png", res)
+    res.details["curves"] = curves
     return res
 
 
@@ -474,17 +411,6 @@ def row_exact(cfg: Config) -> RowResult:
     repeats = 5 if cfg.quick else 20
     exact_times = [_timed(lib.exact_policy_gradient, mdp, policy, theta, HORIZON)[0] for _ in range(repeats)]
     exact = lib.exact_policy_gradient(mdp, policy, theta, HORIZON)
-    eps = 1e-6
-    fd = np.zeros(policy.shape)
-    for idx in np.ndindex(*policy.shape):
-        step = np.zeros(policy.shape)
-        step[idx] = eps
-        fd[idx] = (lib.expected_return(mdp, policy, theta + step, HORIZON)
-                   - lib.expected_return(mdp, policy, theta - step, HORIZON)) / (2 * eps)
-    fd_gap = float(np.max(np.abs(fd - exact)))
-    assert fd_gap < 1e-7, fd_gap
-    res.checks.append(f"check passed: exact_policy_gradient equals central finite differences of "
-                      f"expected_return to {fd_gap:.1e}")
     name = "reward-to-go + value baseline"
     rng = np.random.default_rng(cfg.seed + 5)
     pilot_n = 200 if cfg.quick else 2000
@@ -509,7 +435,7 @@ def row_exact(cfg: Config) -> RowResult:
         "5", f"Gradient, grid, H = {HORIZON}: Monte Carlo with 1 % error ({name}, N = {n_mc:,})",
         f"{mc_seconds:.2f} s (error {mc_err:.2%})", f"{exact_s * 1e3:.2f} ms (exact)", f"exact {ratio:,.0f}× faster"))
     res.details.update(exact_seconds=exact_s, mc_seconds=mc_seconds, mc_n=n_mc, mc_error=mc_err,
-                       extrapolated=n_mc != n_run, fd_gap=fd_gap, pilot_rel_error=float(rel))
+                       extrapolated=n_mc != n_run, pilot_rel_error=float(rel))
     return res
 
 
@@ -564,16 +490,6 @@ def row_book(cfg: Config) -> RowResult:
             "6", "Book: slowest notebook's execution",
             f"{times[slowest]:.1f} s", slowest, f"median {np.median(list(times.values())):.1f} s",
             "< 10 s each", times[slowest] < 10))
-        plt = _plt()
-        fig, ax = plt.subplots(figsize=(6.0, 0.3 * len(times) + 1.2))
-        names = sorted(times)
-        ax.barh(names, [times[k] for k in names])
-        ax.axvline(10, color=lib.plotting.PALETTE[1], ls=":", label="10 s")
-        ax.invert_yaxis()
-        ax.set_xlabel("execution time (s)")
-        ax.set_title("Notebook execution during a clean build")
-        ax.legend()
-        _save(fig, cfg, "notebooks.png", res)
     if cfg.make_test:
         test = measure(["make", "test"], ROOT, cfg.out / "make-test.log")
         res.details["make_test"] = test
@@ -805,6 +721,7 @@ def main(argv: list[str] | None = None) -> int:
             results[number] = ROWS[number](cfg)
         timings[number] = time.perf_counter() - t0
         print(f"row {number} done in {timings[number]:.1f} s", flush=True)
+    figures = plots.draw({k: r.details for k, r in results.items()}, cfg.out)
     lines = [ln for r in results.values() for ln in r.lines]
     checks = [c for r in results.values() for c in r.checks]
     text = table(lines, info, checks)
@@ -819,7 +736,7 @@ def main(argv: list[str] | None = None) -> int:
     publish = args.publish or (RESULTS if not cfg.quick and rows == list(range(1, 9)) else None)
     if publish is not None:
         publish.mkdir(parents=True, exist_ok=True)
-        for name in ["table.md", "results.json", *(f for r in results.values() for f in r.figures)]:
+        for name in ["table.md", "results.json", *figures]:
             shutil.copy(cfg.out / name, publish / name)
         print(f"copied the table and plots to {publish}")
     return 0
