@@ -14,6 +14,9 @@ parts:
       - file: chapters/exercises/01_pendulum_exercises
       - file: chapters/exercises/02_mdp_dp_exercises
       - file: chapters/exercises/03_policy_gradient_exercises
+      - file: chapters/exercises/04_policies_exercises
+      - file: chapters/exercises/05_estimators_exercises
+      - file: chapters/exercises/06_stability_dp_exercises
   - caption: Appendix
     chapters:
       - file: chapters/appendix_performance

@@ -63,3 +63,40 @@ def test_exit_status_two_when_it_cannot_run(tmp_path):
     proc = run("grade", str(tmp_path / "a.ipynb"), "--out", str(tmp_path),
                "--tests", str(tmp_path / "none"))
     assert proc.returncode != 0 and "hidden tests" in proc.stderr
+
+
+def test_grade_with_a_roster_writes_grades_by_student_and_a_canvas_file(tmp_path):
+    folder = tmp_path / "submissions"
+    folder.mkdir()
+    sol = instructor()
+    write(sol, folder / "ada_pg.ipynb")
+    write(variant(sol, replace={"q9": PARTIAL_Q9}), folder / "bo_pg.ipynb")
+    write(student(), folder / "stranger.ipynb")
+    roster = tmp_path / "roster.csv"
+    roster.write_text("file,student_id,name,email\nada_*.ipynb,s1,Ada,ada@x\nbo_*.ipynb,s2,Bo,bo@x\n"
+                      "cy_*.ipynb,s3,Cy,cy@x\n")
+    out = tmp_path / "grades"
+    proc = run("grade", str(folder), "--out", str(out), "--workers", "2", "--exercise", PG,
+               "--roster", str(roster), "--no-progress")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "1 submissions match no student, 1 students have no submission" in proc.stdout
+    rows = list(csv.reader((out / "canvas.csv").open()))
+    assert rows[0] == ["Student", "ID", "SIS User ID", "SIS Login ID", "Section", PG]
+    assert rows[1] == ["Points Possible", "", "", "", "", "10"]
+    assert rows[2:] == [["Ada", "", "s1", "ada@x", "", "10"], ["Bo", "", "s2", "bo@x", "", "9"],
+                        ["Cy", "", "s3", "cy@x", "", ""]]
+    assert (out / "grades.csv").exists() and (out / "grades_by_student.csv").exists()
+
+
+def test_a_bad_roster_stops_before_grading(tmp_path):
+    write(student(), tmp_path / "a.ipynb")
+    roster = tmp_path / "roster.csv"
+    roster.write_text("file,student_id,name\na.ipynb,s1,Ada\n*.ipynb,s2,Bo\n")
+    out = tmp_path / "grades"
+    proc = run("grade", str(tmp_path / "a.ipynb"), "--out", str(out), "--exercise", PG,
+               "--roster", str(roster))
+    assert proc.returncode == 2 and "matches more than one student" in proc.stderr
+    assert not out.exists()
+    roster.write_text("file,name\na.ipynb,Ada\n")
+    proc = run("grade", str(tmp_path / "a.ipynb"), "--out", str(out), "--roster", str(roster))
+    assert proc.returncode == 2 and "lacks the column(s) student_id" in proc.stderr

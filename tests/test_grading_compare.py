@@ -152,3 +152,30 @@ def test_questions_and_exercises_are_validated():
         Question("q1", "f", "t", ())
     with pytest.raises(ValueError, match="repeat"):
         Exercise("e", (_question(), _question()))
+
+
+def test_symbolic_and_choice_answers_are_scored_by_their_kind():
+    import sympy as sp
+
+    from lib.grading.symtree import encode as tree
+
+    x = sp.Symbol("x", positive=True)
+    sym = Question("qs", "f", "symbolic", kind="value", answer="symbolic",
+                   symbols={"x": {"positive": True}},
+                   hidden=(Case("c", expected=sp.sqrt(x**2) + 1, atol=0, rtol=1e-8),))
+    ok = score_question(sym, {"qid": "qs", "results": [{"ok": tree(1 + x)}]})
+    bad = score_question(sym, {"qid": "qs", "results": [{"ok": tree(x - 1)}]})
+    hostile = score_question(sym, {"qid": "qs", "results": [{"ok": {"op": "eval", "args": []}}]})
+    assert ok.score == 1 and bad.score == 0 and hostile.score == 0
+    assert "not equivalent: at x = " in bad.cases[0].message
+    assert "'eval' is not allowed" in hostile.cases[0].message
+    choice = Question("qc", "c", "choice", kind="value", answer="choice", options=("A", "B"),
+                      hidden=(Case("c", expected="B", atol=0, rtol=0),))
+    scores = [score_question(choice, {"qid": "qc", "results": [{"ok": encode(v)}]}).score
+              for v in (" b ", "A", "C", 2)]
+    assert scores == [1, 0, 0, 0]
+    with pytest.raises(ValueError, match="not one of the options"):
+        Question("qc", "c", "t", kind="value", answer="choice", options=("A", "B"),
+                 hidden=(Case("c", expected="Z", atol=0, rtol=0),))
+    with pytest.raises(ValueError, match="needs its symbols"):
+        Question("qs", "f", "t", answer="symbolic", hidden=(Case("c", expected=x, atol=0, rtol=0),))

@@ -16,12 +16,122 @@ def questions():
 
 
 def test_every_case_has_an_explicit_tolerance_and_a_reference(questions):
+    from lib.grading.symbolic import reference_tree
+
     for q in questions.values():
         for c in q.cases:
-            assert c.atol >= 0 and c.rtol >= 0 and (c.atol > 0 or c.rtol > 0 or q.id == "q6")
             ref = c.reference()
+            if q.answer == "choice":
+                assert ref in q.options
+                continue
+            assert c.atol >= 0 and c.rtol >= 0 and (c.atol > 0 or c.rtol > 0)
+            if q.answer == "symbolic":
+                reference_tree(ref, q.symbols)  # only declared symbols and allowed nodes
+                continue
             for part in ref if isinstance(ref, tuple) else (ref,):
                 assert np.all(np.isfinite(np.asarray(part, dtype=float)))
+
+
+def _at(expr, **values):
+    import sympy as sp
+
+    return float(expr.subs({sp.Symbol(k, **a): values[k] for k, a in
+                            {"a": {"real": True}, "mu": {"real": True}, "sigma": {"positive": True},
+                             "theta": {"positive": True}, "R1": {"real": True},
+                             "R2": {"real": True}, "b": {"real": True}, "delta": {"positive": True},
+                             "m": {"positive": True}, "g": {"positive": True}}.items()
+                            if k in values}))
+
+
+def test_q11_q12_gaussian_scores_by_finite_differences(questions):
+    def log_density(a, mu, sigma):
+        return -np.log(np.sqrt(2 * np.pi) * sigma) - (a - mu) ** 2 / (2 * sigma**2)
+
+    a, mu, sigma, h = 0.7, -0.3, 1.4, 1e-6
+    d_mu = (log_density(a, mu + h, sigma) - log_density(a, mu - h, sigma)) / (2 * h)
+    d_sigma = (log_density(a, mu, sigma + h) - log_density(a, mu, sigma - h)) / (2 * h)
+    ref_mu = questions["q11"].hidden[0].reference()
+    ref_sigma = questions["q12"].hidden[0].reference()
+    assert _at(ref_mu, a=a, mu=mu, sigma=sigma) == pytest.approx(d_mu, rel=1e-7)
+    assert _at(ref_sigma, a=a, mu=mu, sigma=sigma) == pytest.approx(d_sigma, rel=1e-7)
+
+
+def test_q13_neural_score_by_finite_differences(questions):
+    from lib.policies import NeuralSoftmaxPolicy
+
+    for c in questions["q13"].cases:
+        W1, b1, W2, b2, x, a = c.args
+        policy = NeuralSoftmaxPolicy(x[None, :], len(b2), len(b1))
+        theta = np.concatenate([W1.ravel(), b1, W2.ravel(), b2])
+        fd = np.zeros_like(theta)
+        for i in range(theta.size):
+            e = np.zeros_like(theta)
+            e[i] = 1e-6
+            fd[i] = (policy.log_prob(theta + e, [0], [a])[0] - policy.log_prob(theta - e, [0], [a])[0]) / 2e-6
+        np.testing.assert_allclose(np.concatenate([g.ravel() for g in c.reference()]), fd, atol=1e-6)
+
+
+def test_q15_to_q17_variances_by_the_two_point_law(questions):
+    theta, R1, R2, b = 0.3, 2.0, -1.0, 0.4
+    probs = np.array([theta, 1 - theta])
+
+    def variance(base):
+        values = np.array([(R1 - base) / theta, -(R2 - base) / (1 - theta)])
+        return probs @ values**2 - (probs @ values) ** 2
+
+    assert _at(questions["q15"].hidden[0].reference(), theta=theta, R1=R1, R2=R2) == \
+        pytest.approx(variance(0.0), rel=1e-12)
+    assert _at(questions["q16"].hidden[0].reference(), theta=theta, R1=R1, R2=R2, b=b) == \
+        pytest.approx(variance(b), rel=1e-12)
+    best = _at(questions["q17"].hidden[0].reference(), theta=theta, R1=R1, R2=R2)
+    grid = np.linspace(-5, 5, 100001)
+    assert best == pytest.approx(grid[np.argmin([variance(v) for v in grid])], abs=1e-4)
+
+
+def test_q20_q21_jacobian_and_modulus_by_finite_differences(questions):
+    delta, m, g = 0.1, 1.3, 9.81
+    s_e, h = np.array([np.pi, 0.0]), 1e-6
+    fd = np.column_stack([(euler_step(s_e + h * e, delta, m, g) - euler_step(s_e - h * e, delta, m, g))
+                          / (2 * h) for e in np.eye(2)])
+    ref = questions["q20"].hidden[0].reference()
+    values = {"delta": delta, "m": m, "g": g}
+    J = ref.subs({s: values[s.name] for s in ref.free_symbols})
+    np.testing.assert_allclose(np.array(J, dtype=float), fd, atol=1e-8)
+    modulus = np.abs(np.linalg.eigvals(fd))
+    assert _at(questions["q21"].hidden[0].reference(), delta=delta, m=m, g=g) == \
+        pytest.approx(modulus[0], rel=1e-7)
+
+
+def test_q23_cost_to_go_by_enumerating_policies(questions):
+    P = np.array([[[1.0, 0.0], [0.5, 0.5]], [[0.0, 1.0], [0.8, 0.2]]])
+    c = np.array([[2.0, 1.0], [3.0, 0.5]])
+    terminal = np.array([0.0, 6.0])
+    best = np.inf
+    for policy in itertools.product(range(2), repeat=4):  # an action per stage and state
+        first, second = policy[:2], policy[2:]
+        V1 = np.array([c[s, second[s]] + P[s, second[s]] @ terminal for s in range(2)])
+        best = min(best, c[0, first[0]] + P[0, first[0]] @ V1)
+    assert questions["q23"].hidden[0].reference() == pytest.approx(best, abs=1e-12)
+
+
+def test_q24_values_solve_the_bellman_equation(questions):
+    for c in questions["q24"].cases:
+        P, r, gamma, _ = c.args
+        V = c.reference()
+        np.testing.assert_allclose(np.max(r + gamma * P @ V, axis=1), V, atol=1e-10)
+
+
+def test_q25_marginals_by_enumerating_paths(questions):
+    c = questions["q25"].hidden[0]
+    P, pi, rho, t = c.args
+    n_s, n_a = pi.shape
+    d = np.zeros(n_s)
+    for path in itertools.product(range(n_s), repeat=t + 1):
+        for acts in itertools.product(range(n_a), repeat=t):
+            p = rho[path[0]] * np.prod([pi[path[k], acts[k]] * P[path[k], acts[k], path[k + 1]]
+                                        for k in range(t)])
+            d[path[-1]] += p
+    np.testing.assert_allclose(c.reference(), d, atol=1e-14)
 
 
 def test_q2_equilibria_are_fixed_points_and_all_of_them(questions):

@@ -61,7 +61,48 @@ def test_public_checks_exist_for_every_graded_question():
     graded = {q.id: q for e in load_exercises(TESTS).values() for q in e.questions}
     assert set(question_ids()) == set(graded)
     for qid in question_ids():
-        assert public_question(qid) is not None and public_question(qid).public
+        question = public_question(qid)
+        # A choice has no public case: check() confirms only that it is one of the options.
+        assert question.public or (question.answer == "choice" and question.options)
+
+
+def test_symbolic_checks_say_where_an_answer_differs(capsys):
+    import sympy as sp
+
+    a, mu = sp.symbols("a mu", real=True)
+    sigma = sp.Symbol("sigma", positive=True)
+    check("q11", a / sigma**2 - mu / sigma**2)
+    assert "1 of 1 public checks passed — passed" in capsys.readouterr().out
+    check("q11", (a - mu) / sigma)
+    out = capsys.readouterr().out
+    assert "FAILED" in out and "not equivalent: at a = " in out and "yours:    (a - mu)/sigma" in out
+    check("q11", sp.Integral(a, a))
+    assert "'Integral' cannot be graded" in capsys.readouterr().out
+
+
+def test_hints_escalate_from_the_idea_to_the_step(capsys):
+    import sympy as sp
+
+    from lib.grading import checks
+
+    checks._FAILURES.clear()
+    hints = public_question("q11").public[0].hint
+    check("q11", sp.Symbol("a"))
+    first = capsys.readouterr().out
+    check("q11", sp.Symbol("a"))
+    second = capsys.readouterr().out
+    check("q11", sp.Symbol("a"))
+    third = capsys.readouterr().out
+    assert hints[0] in first and hints[1] in second and hints[1] in third
+    assert hints[1] not in first
+
+
+def test_a_choice_is_checked_for_its_form_only(capsys):
+    check("q14", "B")
+    out = capsys.readouterr().out
+    assert "'B' is one of the options" in out and "FAILED" not in out
+    check("q14", "Z")
+    assert "FAILED: why_stochastic must be one of ['A', 'B', 'C', 'D']" in capsys.readouterr().out
 
 
 def test_check_reports_pass_fail_and_errors_without_raising(capsys):

@@ -77,15 +77,57 @@ def _grade(args, paths, out_dir) -> tuple[list, int]:
     return results, 1 if failed else 0
 
 
+def _read_roster(args, paths):
+    """The roster of ``--roster``, read and checked against the files before any grading."""
+    from types import SimpleNamespace
+
+    from .roster import RosterError, match_roster, read_roster
+
+    if args.roster is None:
+        return None
+    try:
+        roster = read_roster(args.roster)
+        match_roster([SimpleNamespace(file=str(p), exercise=None) for p in paths], roster)
+    except RosterError as exc:
+        print(f"error: --roster: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    return roster
+
+
+def _write_roster(args, results, roster) -> int:
+    from .roster import RosterError, write_roster_reports
+
+    exercises = _load(args)
+    graded = [name for name in exercises if any(r.exercise == name for r in results)]
+    try:
+        match = write_roster_reports(results, roster, args.out,
+                                     {name: exercises[name] for name in graded},
+                                     missing="0" if args.missing_zero else "")
+    except RosterError as exc:
+        print(f"error: --roster: {exc}; grades.csv is written, the roster files are not")
+        return 2
+    print(f"grades by student in {args.out / 'grades_by_student.csv'}, Canvas import file "
+          f"{args.out / 'canvas.csv'}; {len(match.unmatched)} submissions match no student, "
+          f"{len(match.missing)} students have no submission (see {args.out / 'roster.txt'})")
+    for r in match.unmatched:
+        print(f"  no student: {r.file}")
+    for s in match.missing:
+        print(f"  no submission: {s.student_id} {s.name}")
+    return 0
+
+
 def cmd_grade(args) -> int:
     paths = _submissions(args.submissions)
     if not paths:
         raise SystemExit("error: no submissions found")
+    roster = _read_roster(args, paths)
     results, code = _grade(args, paths, args.out)
     from .report import fmt_points
 
     for r in results:
         print(f"  {fmt_points(r.total):>5} / {fmt_points(r.maximum):<3} {r.status:<18} {r.file}")
+    if roster is not None:
+        code = max(code, _write_roster(args, results, roster))
     return code
 
 
@@ -278,6 +320,12 @@ def main(argv=None) -> int:
     p = sub.add_parser("grade", help="grade submissions into OUT/grades.csv and OUT/results/")
     p.add_argument("submissions", nargs="+", help="notebooks, or folders searched for *.ipynb")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--roster", type=Path, help="CSV with columns file (or pattern), student_id, "
+                   "name and optionally email, section, canvas_id: also write "
+                   "OUT/grades_by_student.csv, OUT/canvas.csv (Canvas gradebook import) and "
+                   "OUT/roster.txt")
+    p.add_argument("--missing-zero", action="store_true", help="with --roster: 0 in canvas.csv "
+                   "for a missing submission (default: empty, which Canvas leaves alone)")
     _grading_options(p)
     p.set_defaults(func=cmd_grade)
 

@@ -1,0 +1,195 @@
+"""Questions of chapters/exercises/06_stability_dp_exercises.ipynb: public checks and graded cases."""
+
+import numpy as np
+import sympy as sp
+
+from lib.dp import value_iteration
+from lib.grading.spec import Case, Exercise, Question, Variant
+from lib.grid import gridworld
+from lib.mdp import FiniteMDP, state_distributions
+from lib.policies import DirectPolicy
+
+_delta, _m, _g = sp.symbols("delta m g", positive=True)
+_PEND = {"delta": {"positive": True, "domain": (0.01, 0.5)}, "m": {"positive": True},
+         "g": {"positive": True}}
+_J_HANGING = sp.Matrix([[1, _delta], [-_delta * _m * _g, 1]])
+_MODULUS = sp.sqrt(1 + _delta**2 * _m * _g)
+
+_SETUP = 'delta, m, g = sp.symbols("delta m g", positive=True)\n'
+
+# The small problem of q23: P[s, a, s'], cost c[s, a], terminal cost, two decisions.
+_P23 = np.array([[[1.0, 0.0], [0.5, 0.5]], [[0.0, 1.0], [0.8, 0.2]]])
+_C23 = np.array([[2.0, 1.0], [3.0, 0.5]])
+_T23 = np.array([0.0, 6.0])
+
+
+def _cost_to_go(P, c, K, terminal):
+    V = terminal.copy()
+    for _ in range(K):
+        V = (c + P @ V).min(axis=1)
+    return float(V[0])
+
+
+def _random_mdp(seed, n_s, n_a):
+    rng = np.random.default_rng(seed)
+    return rng.dirichlet(np.ones(n_s), size=(n_s, n_a)), rng.normal(size=(n_s, n_a))
+
+
+def _values(P, r, gamma):
+    return lambda: value_iteration(P, r, gamma, tol=1e-12)[0]
+
+
+def _marginal(P, pi, rho, t):
+    def ref():
+        mdp = FiniteMDP(P, np.zeros(pi.shape), rho, 0.9)
+        return state_distributions(mdp, DirectPolicy(*pi.shape), pi, t)[t]
+    return ref
+
+
+_grid = gridworld(0.1, size=3)
+_Pv1, _rv1 = _random_mdp(61, 4, 2)
+_Pv2, _rv2 = _random_mdp(62, 6, 3)
+_rng = np.random.default_rng(63)
+_Pd, _pid, _rhod = (_rng.dirichlet(np.ones(4), size=(4, 2)), _rng.dirichlet(np.ones(2), size=4),
+                    _rng.dirichlet(np.ones(4)))
+_Pd2, _pid2, _rhod2 = (_rng.dirichlet(np.ones(3), size=(3, 3)), _rng.dirichlet(np.ones(3), size=3),
+                       np.array([1.0, 0.0, 0.0]))
+_pi_grid = np.full((9, 4), 0.25)
+
+_VI = """
+def value_iteration(P, r, gamma, tol):
+    P, r = np.asarray(P, dtype=float), np.asarray(r, dtype=float)
+    V = np.zeros(P.shape[0])
+    while True:
+        new = {update}
+        if np.max(np.abs(new - V)) <= tol * (1 - gamma) / (2 * gamma):
+            return new
+        V = new
+"""
+_DIST = """
+def state_distribution(P, pi, rho, t):
+    P, pi, d = np.asarray(P, dtype=float), np.asarray(pi, dtype=float), np.asarray(rho, dtype=float)
+    P_pi = {kernel}
+    for _ in range(t):
+        d = {step}
+    return d
+"""
+
+EXERCISE = Exercise("06_stability_dp_exercises", (
+    Question("q20", "J_hanging", "The Jacobian of the Euler map at the hanging equilibrium",
+             kind="value", answer="symbolic", symbols=_PEND, public=(
+                 Case("your matrix", expected=_J_HANGING, atol=0, rtol=1e-8,
+                      hint=("Differentiate each component of the Euler map in s1 and in s2.",
+                            "Then put s1 = pi, s2 = 0: cos(pi) = -1.")),
+             ), hidden=(
+                 Case("equivalent to the reference", expected=_J_HANGING, atol=0, rtol=1e-8,
+                      points=2.0),
+             ), wrong=(
+                 Variant("the Jacobian at the upright equilibrium",
+                         _SETUP + "J_hanging = sp.Matrix([[1, delta], [delta * m * g, 1]])\n"),
+                 Variant("transposed",
+                         _SETUP + "J_hanging = sp.Matrix([[1, -delta * m * g], [delta, 1]])\n"),
+             ), right=(
+                 Variant("sympy's jacobian, then the substitution", _SETUP + """
+s1, s2 = sp.symbols("s1 s2", real=True)
+f = sp.Matrix([s1 + delta * s2, s2 + delta * m * g * sp.sin(s1)])
+J_hanging = f.jacobian([s1, s2]).subs({s1: sp.pi, s2: 0})
+"""),
+             )),
+    Question("q21", "eigenvalue_modulus", "How far the hanging equilibrium's eigenvalues lie",
+             kind="value", answer="symbolic", symbols=_PEND, public=(
+                 Case("your expression", expected=_MODULUS, atol=0, rtol=1e-8,
+                      hint=("The eigenvalues of your J_hanging are complex conjugates.",
+                            "For 1 + i y the modulus is sqrt(1 + y^2).")),
+             ), hidden=(
+                 Case("equivalent to the reference", expected=_MODULUS, atol=0, rtol=1e-8,
+                      points=2.0),
+             ), wrong=(
+                 Variant("the squared modulus", _SETUP + "eigenvalue_modulus = 1 + delta**2 * m * g\n"),
+                 Variant("the upright eigenvalue 1 + delta sqrt(m g)",
+                         _SETUP + "eigenvalue_modulus = 1 + delta * sp.sqrt(m * g)\n"),
+             ), right=(
+                 Variant("Abs of the eigenvalue", _SETUP +
+                         "eigenvalue_modulus = sp.Abs(1 + sp.I * delta * sp.sqrt(m * g))\n"),
+             )),
+    Question("q22", "stable_equilibria", "Which equilibria of the Euler map are stable",
+             kind="value", answer="choice", options=("A", "B", "C", "D"), hidden=(
+                 Case("the right option", expected="D", atol=0, rtol=0),
+             ), wrong=(
+                 Variant("the continuous pendulum's answer", 'stable_equilibria = "B"\n'),
+                 Variant("both", 'stable_equilibria = "A"\n'),
+             ), right=(
+                 Variant("lower case", 'stable_equilibria = "d"\n'),
+             )),
+    Question("q23", "cost_to_go", "The optimal cost-to-go by hand", kind="value", public=(
+        Case("a number", expected=_cost_to_go(_P23, _C23, 2, _T23), atol=1e-6, rtol=1e-6,
+             hint=("Work backwards from V_2, the terminal cost, one stage at a time.",
+                   "At each stage and state take the cheaper action: stage cost plus the "
+                   "expected cost-to-go of the next stage.")),
+    ), hidden=(
+        Case("V_0 at state 0", expected=_cost_to_go(_P23, _C23, 2, _T23), atol=1e-6, rtol=1e-6,
+             points=3.0),
+    ), wrong=(
+        Variant("the terminal cost left out", "cost_to_go = 1.75\n"),
+        Variant("the more expensive action (max)", "cost_to_go = 7.5\n"),
+        Variant("one stage only", "cost_to_go = 2.0\n"),
+    ), right=(
+        Variant("a fraction", "from fractions import Fraction\ncost_to_go = Fraction(57, 20)\n"),
+    )),
+    Question("q24", "value_iteration", "Value iteration to a stated accuracy", public=(
+        Case("the 3×3 gridworld, gamma = 0.9", expected=_values(_grid.P, _grid.r, 0.9), atol=1e-5,
+             rtol=1e-5, args=(_grid.P, _grid.r, 0.9, 1e-8),
+             hint=("Apply the Bellman optimality operator again and again, starting from V = 0.",
+                   "Stop when a sweep changes V by so little that the contraction bound puts V "
+                   "within tol of V*.")),
+    ), hidden=(
+        Case("4 states, 2 actions, gamma = 0.5", expected=_values(_Pv1, _rv1, 0.5), atol=1e-5,
+             rtol=1e-5, args=(_Pv1, _rv1, 0.5, 1e-8)),
+        Case("6 states, 3 actions, gamma = 0.95", expected=_values(_Pv2, _rv2, 0.95), atol=1e-5,
+             rtol=1e-5, args=(_Pv2, _rv2, 0.95, 1e-8), points=2.0),
+        Case("the 3×3 gridworld, gamma = 0.99", expected=_values(_grid.P, _grid.r, 0.99),
+             atol=1e-5, rtol=1e-5, args=(_grid.P, _grid.r, 0.99, 1e-8)),
+    ), wrong=(
+        Variant("the minimum over actions", _VI.format(update="np.min(r + gamma * P @ V, axis=1)")),
+        Variant("the discount on the reward", _VI.format(update="np.max(gamma * (r + P @ V), axis=1)")),
+    ), right=(
+        Variant("policy iteration (exact linear solves)", """
+def value_iteration(P, r, gamma, tol):
+    P, r = np.asarray(P, dtype=float), np.asarray(r, dtype=float)
+    n = P.shape[0]
+    policy = np.zeros(n, dtype=int)
+    while True:
+        P_pi, r_pi = P[np.arange(n), policy], r[np.arange(n), policy]
+        V = np.linalg.solve(np.eye(n) - gamma * P_pi, r_pi)
+        better = np.argmax(r + gamma * P @ V, axis=1)
+        if np.all((r + gamma * P @ V)[np.arange(n), better] <= V + 1e-12):
+            return V
+        policy = better
+"""),
+    )),
+    Question("q25", "state_distribution", "The distribution of the state at time t", public=(
+        Case("the 3×3 gridworld, uniform policy, t = 2", expected=_marginal(
+            _grid.P, _pi_grid, np.eye(9)[0], 2), atol=1e-7, rtol=1e-5,
+            args=(_grid.P, _pi_grid, np.eye(9)[0], 2),
+            hint=("One step of time: weight each P(s' | s, a) by d_t(s) and pi(a | s).",
+                  "Build the state kernel of the policy once, then apply it t times to rho.")),
+    ), hidden=(
+        Case("4 states, t = 3", expected=_marginal(_Pd, _pid, _rhod, 3), atol=1e-7, rtol=1e-5,
+             args=(_Pd, _pid, _rhod, 3)),
+        Case("3 states, t = 0 is rho", expected=_rhod2, atol=1e-7, rtol=1e-5,
+             args=(_Pd2, _pid2, _rhod2, 0)),
+        Case("3 states, t = 5", expected=_marginal(_Pd2, _pid2, _rhod2, 5), atol=1e-7, rtol=1e-5,
+             args=(_Pd2, _pid2, _rhod2, 5)),
+    ), wrong=(
+        Variant("the kernel applied from the wrong side",
+                _DIST.format(kernel="np.einsum('sa,sat->st', pi, P)", step="P_pi @ d")),
+        Variant("the actions summed without pi",
+                _DIST.format(kernel="P.sum(axis=1) / P.shape[1]", step="d @ P_pi")),
+    ), right=(
+        Variant("a matrix power", """
+def state_distribution(P, pi, rho, t):
+    P_pi = np.einsum("sa,sat->st", np.asarray(pi, dtype=float), np.asarray(P, dtype=float))
+    return np.asarray(rho, dtype=float) @ np.linalg.matrix_power(P_pi, t)
+"""),
+    )),
+))
