@@ -69,7 +69,9 @@ EXERCISE = Exercise("01_pendulum_exercises", (
              args=(np.zeros(2), 0.1), hint="s = (0, 0) is an equilibrium: f(s) = s."),
         Case("tilted and moving", expected=lazy(euler_step, np.array([0.2, -0.5]), 0.05),
              atol=1e-6, rtol=1e-5, args=(np.array([0.2, -0.5]), 0.05),
-             hint="s1 + δ s2 and s2 + δ m g sin(s1), with the old state on the right."),
+             hint=("Euler's method moves the state by δ times its time derivative.",
+                   "Both components of the new state use the old state only (the old angle in the "
+                   "velocity update).")),
         Case("batch of states, m = 2", expected=lazy(euler_step, np.array([[0.1, 0.0], [3.0, 1.0]]),
                                                    0.1, 2.0),
              atol=1e-6, rtol=1e-5, args=(np.array([[0.1, 0.0], [3.0, 1.0]]), 0.1, 2.0),
@@ -108,7 +110,8 @@ EXERCISE = Exercise("01_pendulum_exercises", (
     Question("q3", "step_mean_cov", "Mean and covariance of the noisy step", public=(
         Case("sigma = (0.01, 0.05)", expected=lazy(step_distribution, _s3, 0.1, _sig3), atol=1e-8,
              rtol=1e-5, args=(_s3, 0.1, _sig3),
-             hint="The covariance holds variances: diag(σ1², σ2²), not diag(σ1, σ2)."),
+             hint=("The noise is added to the deterministic step: the mean is that step.",
+                   "The covariance of independent noises holds their variances.")),
         Case("no noise", expected=lazy(step_distribution, _s3, 0.1, np.zeros(2)), atol=1e-8,
              rtol=1e-5, args=(_s3, 0.1, np.zeros(2)),
              hint="Return a tuple (mean, cov) with shapes (2,) and (2, 2)."),

@@ -174,7 +174,9 @@ EXERCISE = Exercise("02_mdp_dp_exercises", (
     Question("q5", "backward_values", "Backward recursion on a small problem", public=(
         Case("one state, rewards 1 and 2, K = 2", expected=np.array([[9.0], [7.0], [5.0]]),
              atol=1e-6, rtol=1e-5, args=(_P1, np.array([[1.0, 2.0]]), 2, np.array([5.0])),
-             hint="V_K = terminal, V_t(s) = max_a r(s,a) + Σ P(s'|s,a) V_{t+1}(s')."),
+             hint=("Start from the terminal values and go backwards one stage at a time.",
+                   "At each stage take, per state, the best action of reward now plus the expected "
+                   "value of the next stage.")),
         Case("three states, K = 3", expected=_values(_Pq5, _rq5, 3, np.zeros(3)), atol=1e-6,
              rtol=1e-5, args=(_Pq5, _rq5, 3, np.zeros(3)),
              hint="Return all stages: shape (K + 1, S), V[K] last."),
@@ -194,7 +196,9 @@ EXERCISE = Exercise("02_mdp_dp_exercises", (
     Question("q6", "trajectory_probability", "Probability of a trajectory (Fact 1)", public=(
         Case("two steps, by hand 0.6·0.3·0.5·0.1·0.75", expected=0.6 * 0.3 * 0.5 * 0.1 * 0.75,
              atol=1e-12, rtol=1e-5, args=(_Pq6, _rhoq6, _piq6, _sq6, _aq6),
-             hint="ρ(s0) Π_t π(a_t|s_t) P(s_{t+1}|s_t, a_t), with H + 1 actions."),
+             hint=("A trajectory is drawn step by step: the first state, then an action, then the next "
+                   "state, and so on.",
+                   "Multiply the probability of each draw, for every one of the H + 1 actions.")),
         Case("same, from lib", expected=_fact1(_Pq6, _rhoq6, _piq6, _sq6, _aq6), atol=1e-12,
              rtol=1e-5, args=(_Pq6, _rhoq6, _piq6, _sq6, _aq6), hint="Return a float."),
     ), hidden=(

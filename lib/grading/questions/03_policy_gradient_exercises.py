@@ -159,7 +159,8 @@ EXERCISE = Exercise("03_policy_gradient_exercises", (
     Question("q7", "two_action_gradient", "The two-action log-derivative estimate", public=(
         Case("θ = 0.5, actions 0, 0, 1", expected=(2 * 3.0 / 0.5 - 1.0 / 0.5) / 3, atol=1e-6,
              rtol=1e-5, args=(0.5, np.array([3.0, 1.0]), np.array([0, 0, 1])),
-             hint="d/dθ log θ = 1/θ for action 0 and d/dθ log(1-θ) = -1/(1-θ) for action 1."),
+             hint=("Each sample contributes its reward times the score of its action.",
+                   "Differentiate log θ and log(1 - θ) in θ; mind the sign of the second.")),
         Case("θ = 0.2, one action 1", expected=-2.0 / 0.8, atol=1e-6, rtol=1e-5,
              args=(0.2, np.array([5.0, 2.0]), np.array([1])),
              hint="Average R(a_i) d/dθ log π(a_i) over the samples."),
@@ -177,7 +178,8 @@ EXERCISE = Exercise("03_policy_gradient_exercises", (
     )),
     Question("q8", "softmax_grad_log_pi", "The softmax score ∇ log π", public=(
         Case("uniform policy, s = 1, a = 2", expected=_score(_t0, 1, 2), atol=1e-7, rtol=1e-5,
-             args=(_t0, 1, 2), hint="Row s is e_a - π(·|s); every other row is zero."),
+             args=(_t0, 1, 2), hint=("Only the logits of state s enter log π(a | s).",
+                   "Differentiate θ[s, a] - log Σ_b exp θ[s, b] in each θ[s, b].")),
         Case("large logits (800)", expected=_score(_t1, 1, 1), atol=1e-7, rtol=1e-5,
              args=(_t1, 1, 1), hint="Subtract max(θ[s]) before exponentiating."),
     ), hidden=(
@@ -195,7 +197,9 @@ EXERCISE = Exercise("03_policy_gradient_exercises", (
     )),
     Question("q9", "reward_to_go", "Discounted reward-to-go", public=(
         Case("one trajectory, γ = 0.5, by hand", expected=np.array([[1.5, 0.5, 0.5]]), atol=1e-6,
-             rtol=1e-5, args=(_r9, 0.5), hint="G_t = Σ_{k≥t} γ^k r_k keeps γ^k counted from time 0."),
+             rtol=1e-5, args=(_r9, 0.5), hint=("The action at time t cannot change the rewards before t.",
+                   "Keep each reward's discount as it appears in the return of the whole "
+                   "trajectory.")),
         Case("two trajectories, γ = 0.9", expected=lazy(reward_to_go, _r9b, 0.9), atol=1e-6,
              rtol=1e-5, args=(_r9b, 0.9), hint="Shape (n, H + 1)."),
     ), hidden=(
@@ -213,7 +217,8 @@ EXERCISE = Exercise("03_policy_gradient_exercises", (
         Case("two trajectories, uniform policy", expected=_reinforce(
             _theta_p10, _states_p10, _actions_p10, _rewards_p10, 0.9), atol=1e-6, rtol=1e-5,
             args=(_theta_p10, _states_p10, _actions_p10, _rewards_p10, 0.9),
-            hint="(1/N) Σ_i R(τ_i) Σ_t ∇ log π(a_t|s_t): average over trajectories, not steps."),
+            hint=("Weight the score of a whole trajectory by its discounted return.",
+                   "Average over the N trajectories, not over time steps.")),
     ), hidden=(
         Case("5 trajectories, H = 3, γ = 0.95", expected=_reinforce(
             _theta10, _states10, _actions10, _rewards10, 0.95),
