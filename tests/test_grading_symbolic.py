@@ -325,3 +325,39 @@ def test_random_expressions_equal_themselves_and_not_a_shifted_self(expr):
     shifted = wire(expr + 1 + sp.Abs(expr))
     assume(not _unsupported(shifted))
     assert not S.compare(shifted, expr, DECLARED, simplify_timeout=10).equivalent
+
+
+# ---------------------------------------------------------------- through a real kernel
+
+
+def test_hostile_formulas_from_a_real_kernel_score_zero_and_the_rest_is_graded(tmp_path):
+    """Each submission replaces q11's answer; the grader still grades q12 to q14 in full.
+
+    Kernels run with ``isolation="limits-only"``: this test is about the formulas' path
+    (harness, tree, validation), not the sandbox.
+    """
+    from grading_support import instructor, variant, write
+
+    from lib.grading.runner import grade_many
+    from lib.grading.spec import load_exercises
+
+    setup = 'a, mu = sp.symbols("a mu", real=True)\nsigma = sp.Symbol("sigma", positive=True)\n'
+    answers = {
+        "an undefined function": ('score_mu = sp.Function("os.system")(a)', "cannot be graded"),
+        "6000 terms": ('score_mu = sp.Add(*sp.symbols("v0:6000"))', "more than 5000 nodes"),
+        "a hand-made tree": ('score_mu = {"op": "Symbol", "name": "a"}', "'dict' cannot be graded"),
+        "an undeclared symbol": ('score_mu = sp.Symbol("y")', "'y' is not one of the question's"),
+        "a wrong sign": ("score_mu = (mu - a) / sigma**2", "not equivalent: at a = "),
+    }
+    nb = instructor("04_policies_exercises")
+    paths = []
+    for i, (source, _) in enumerate(answers.values()):
+        paths.append(tmp_path / f"s{i}.ipynb")
+        write(variant(nb, replace={"q11": setup + source}), paths[-1])
+    results = grade_many(paths, load_exercises(), workers=2, progress=False,
+                         isolation="limits-only", cell_timeout=30, timeout=120)
+    for (name, (_, words)), r in zip(answers.items(), results, strict=True):
+        q = {x.id: x for x in r.questions}
+        assert q["q11"].score == 0, name
+        assert any(words in c.message for c in q["q11"].cases), (name, q["q11"].cases)
+        assert (q["q12"].score, q["q13"].score, q["q14"].score) == (2, 4, 1), name
