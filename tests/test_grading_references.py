@@ -71,7 +71,7 @@ def test_q13_neural_score_by_finite_differences(questions):
         np.testing.assert_allclose(np.concatenate([g.ravel() for g in c.reference()]), fd, atol=1e-6)
 
 
-def test_q15_to_q17_variances_by_the_two_point_law(questions):
+def test_q15_to_q17_and_q26_by_the_two_point_law(questions):
     theta, R1, R2, b = 0.3, 2.0, -1.0, 0.4
     probs = np.array([theta, 1 - theta])
 
@@ -83,6 +83,9 @@ def test_q15_to_q17_variances_by_the_two_point_law(questions):
         pytest.approx(variance(0.0), rel=1e-12)
     assert _at(questions["q16"].hidden[0].reference(), theta=theta, R1=R1, R2=R2, b=b) == \
         pytest.approx(variance(b), rel=1e-12)
+    values = np.array([(R1 - b) / theta, -(R2 - b) / (1 - theta)])
+    assert _at(questions["q26"].hidden[0].reference(), theta=theta, R1=R1, R2=R2, b=b) == \
+        pytest.approx(probs @ values, rel=1e-12)
     best = _at(questions["q17"].hidden[0].reference(), theta=theta, R1=R1, R2=R2)
     grid = np.linspace(-5, 5, 100001)
     assert best == pytest.approx(grid[np.argmin([variance(v) for v in grid])], abs=1e-4)

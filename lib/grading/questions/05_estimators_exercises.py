@@ -50,6 +50,17 @@ EXERCISE = Exercise("05_estimators_exercises", (
                       " - (R1 - R2 - b)**2)\n")],
               right=[("the two-point form", "variance_baseline = theta * (1 - theta) * "
                       "((R1 - b) / theta + (R2 - b) / (1 - theta))**2\n")]),
+    _symbolic("q26", "mean_with_baseline", "Why a constant baseline leaves the estimate unbiased",
+              _R1 - _R2, _BASE, 1.0,
+              ("Take the expectation over the two actions, each with its probability.",
+               "The baseline's term is b times the expected score; compute that expectation."),
+              wrong=[("the baseline subtracted from the mean",
+                      "mean_with_baseline = R1 - R2 - b\n"),
+                     ("the probabilities left out",
+                      "mean_with_baseline = (R1 - b) / theta - (R2 - b) / (1 - theta)\n")],
+              right=[("the sum over the actions, unsimplified",
+                      "mean_with_baseline = theta * (R1 - b) / theta"
+                      " - (1 - theta) * (R2 - b) / (1 - theta)\n")]),
     _symbolic("q17", "best_baseline", "The baseline of least variance", _BEST, _TWO, 2.0,
               ("Minimize your variance of q16 over b.",
                "The variance is a quadratic in b: set its derivative in b to zero."),
