@@ -157,3 +157,23 @@ def test_instructor_notebook_metadata():
     nb = instructor()
     assert nb.metadata["grading"]["exercise"] == "03_policy_gradient_exercises"
     assert nb.metadata["kernelspec"]["name"] == "python3"
+
+
+def test_every_section_an_exercise_points_to_exists():
+    """"section *Title* of {doc}`../chapter`" must name a heading of that chapter."""
+    import re
+
+    cited = re.compile(r"sections? \*([^*]+)\*(?: and \*([^*]+)\*)?\s+of\s+\{doc\}`\.\./([^`]+)`")
+    found = 0
+    for path in sorted(EXERCISES.glob("0*.ipynb")):
+        for cell in nbformat.read(path, as_version=4).cells:
+            if cell.cell_type != "markdown":
+                continue
+            for match in cited.finditer(" ".join(cell.source.split())):
+                chapter = nbformat.read(EXERCISES.parent / f"{match[3]}.ipynb", as_version=4)
+                headings = {line.lstrip("#").strip() for c in chapter.cells if c.cell_type == "markdown"
+                            for line in c.source.splitlines() if line.startswith("#")}
+                for title in filter(None, match.groups()[:2]):
+                    assert title in headings, f"{path.name}: no section {title!r} in {match[3]}"
+                    found += 1
+    assert found >= 15  # the regex must keep finding the citations (19 today)
