@@ -21,7 +21,7 @@ AXE_VERSION := 4.14.1
 AXE := $(BUILD)/vendor/axe-core-$(AXE_VERSION)/node_modules/axe-core/axe.min.js
 
 help:
-	@echo "make book     build the HTML book into $(BUILD)/html"
+	@echo "make book     build the HTML book (student edition; EDITION=instructor for solutions) into $(BUILD)/html"
 	@echo "make test     run unit tests, notebook tests (nbval), the strict book build and the browser test"
 	@echo "make pdf      print the built book, in table-of-contents order, to $(BUILD)/book.pdf"
 	@echo "make lab      start JupyterLab on chapters/"
@@ -50,16 +50,25 @@ $(LAB_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[lab]'
 	touch $@
 
+# The edition `make book` builds: student (exercise pages without solutions, the default) or
+# instructor (solutions folded behind a toggle): make book EDITION=instructor.
+EDITION ?= student
+
 # Build into a staging folder and move it into place only when the whole build succeeded,
 # so a failed build never leaves a half-written book behind that looks whole.
 book: $(STAMP)
-	@start=$$(date +%s); \
+	@case "$(EDITION)" in student|instructor) ;; \
+	  *) echo "make book: EDITION must be student or instructor, not '$(EDITION)'"; exit 2;; esac; \
+	start=$$(date +%s); \
 	rm -rf $(BUILD)/staging; \
-	$(BIN)/jupyter-book build . --path-output $(BUILD)/staging $(JB_FLAGS); \
+	src=.; \
+	if [ "$(EDITION)" = student ]; then \
+	  src=$(BUILD)/editions/student; $(BIN)/python -m lib.grading edition --out $$src > /dev/null; fi; \
+	$(BIN)/jupyter-book build $$src --path-output $(BUILD)/staging $(JB_FLAGS); \
 	rm -rf $(BUILD)/html; \
 	mv $(BUILD)/staging/_build/html $(BUILD)/html; \
 	rm -rf $(BUILD)/staging; \
-	echo "Built in $$(( $$(date +%s) - start )) s. Open $(CURDIR)/$(BUILD)/html/index.html"
+	echo "Built the $(EDITION) edition in $$(( $$(date +%s) - start )) s. Open $(CURDIR)/$(BUILD)/html/index.html"
 
 test: $(STAMP) system-packages $(AXE)
 	AXE_CORE_JS=$(AXE) $(BIN)/python -m pytest tests chapters --nbval --nbval-sanitize-with tests/nbval_sanitize.cfg \
@@ -92,6 +101,7 @@ SUBMISSIONS ?= submissions
 GRADE_FLAGS ?= --workers 2
 student: $(STAMP)
 	$(BIN)/python -m lib.grading student --out $(BUILD)/student
+	$(BIN)/python -m lib.grading student --out editions/student
 
 grade: $(STAMP)
 	$(BIN)/python -m lib.grading grade $(SUBMISSIONS) --out $(BUILD)/grades $(GRADE_FLAGS)

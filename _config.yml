@@ -58,6 +58,7 @@ sphinx:
     - sphinx-mathjax-offline
   local_extensions:
     book_html: _ext
+    editions: _ext
     lib_api: _ext
   config:
     # MathJax 3 served from the book itself (copied into _static by sphinx-mathjax-offline).

@@ -173,6 +173,15 @@ def cmd_student(args) -> int:
     return 0
 
 
+def cmd_edition(args) -> int:
+    from .edition import stage_student_edition
+
+    if args.out.exists() and not args.out.is_dir():
+        _fail(f"--out must be a folder, but {args.out} is a file")
+    print(stage_student_edition(ROOT, args.out))
+    return 0
+
+
 def _write_trials(notebooks, exercises, folder: Path):
     """Write every other answer of each exercise (:mod:`lib.grading.variants`)."""
     import re
@@ -350,6 +359,11 @@ def main(argv=None) -> int:
     p.add_argument("notebooks", nargs="*", type=Path)
     p.add_argument("--out", type=Path, default=ROOT / "_build" / "student")
     p.set_defaults(func=cmd_student)
+
+    p = sub.add_parser("edition", help="stage the source tree of the book's student edition in OUT "
+                       "(build it with jupyter-book build OUT)")
+    p.add_argument("--out", type=Path, default=ROOT / "_build" / "editions" / "student")
+    p.set_defaults(func=cmd_edition)
 
     p = sub.add_parser("grade", help="grade submissions into OUT/grades.csv and OUT/results/")
     p.add_argument("submissions", nargs="+", help="notebooks, or folders searched for *.ipynb")

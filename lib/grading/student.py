@@ -61,8 +61,11 @@ def _plain_markdown(source: str) -> str:
     return f"### Exercise: {match['title'].strip()}\n\n{match['body'].strip()}"
 
 
-def student_notebook(nb):
-    """Return the student version of the instructor notebook ``nb`` (a new object)."""
+def student_notebook(nb, plain_markdown: bool = True):
+    """Return the student version of the instructor notebook ``nb`` (a new object).
+
+    ``plain_markdown=False`` keeps the ``{exercise}`` blocks, for the book's student edition.
+    """
     nb = copy.deepcopy(nb)
     cells = []
     for cell in nb.cells:
@@ -79,7 +82,7 @@ def student_notebook(nb):
             else:
                 cell.metadata.pop("tags", None)
             cell.metadata.pop("execution", None)
-        elif cell.cell_type == "markdown":
+        elif cell.cell_type == "markdown" and plain_markdown:
             cell.source = _plain_markdown(cell.source)
         cells.append(cell)
     nb.cells = cells
