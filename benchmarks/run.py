@@ -647,20 +647,36 @@ def row_grader(cfg: Config) -> RowResult:
     per = {}
     with tempfile.TemporaryDirectory(prefix="socrl-bench-grader-") as tmp:
         paths = _submissions(Path(tmp), n_total)
-        for workers, count in counts.items():
-            folder = Path(tmp) / f"batch{workers}"
+        # The sealed (default) and the unsealed runs of the same 100 submissions, one after the other.
+        for key, workers, isolation in ((1, 1, "require"), (2, 2, "require"), ("2u", 2, "limits-only")):
+            count = counts[workers]
+            folder = Path(tmp) / f"batch{key}"
             folder.mkdir()
             for p in paths[:count]:
                 shutil.copy(p, folder / p.name)
             run = measure([sys.executable, "-m", "lib.grading", "grade", str(folder), "--out",
-                           str(Path(tmp) / f"grades{workers}"), "--workers", str(workers), "--no-progress"],
-                          ROOT, cfg.out / f"grader-{workers}.log")
-            run.update(_grades(Path(tmp) / f"grades{workers}" / "grades.csv"), submissions=count)
-            per[workers] = run
+                           str(Path(tmp) / f"grades{key}"), "--workers", str(workers), "--no-progress",
+                           "--isolation", isolation],
+                          ROOT, cfg.out / f"grader-{key}.log")
+            run.update(_grades(Path(tmp) / f"grades{key}" / "grades.csv"), submissions=count,
+                       isolation="sealed" if isolation == "require" else "limits-only")
+            per[key] = run
+    unsealed = per.pop("2u")
     res.details.update(per)
+    res.details["unsealed"] = unsealed
+    ratio = per[2]["seconds"] / unsealed["seconds"]
+    res.lines.append(Line(
+        "7", f"Grader: {unsealed['submissions']} submissions, 2 workers, resource limits only (no sandbox): "
+        "s per submission", f"{unsealed['seconds'] / unsealed['submissions']:.2f} s",
+        f"{unsealed['seconds']:.0f} s in all, exit status {unsealed['returncode']}",
+        ", ".join(f"{k}: {v}" for k, v in sorted(unsealed["statuses"].items()))))
+    res.lines.append(Line("7", "Grader: sealed time over unsealed time, 2 workers, same submissions",
+                          f"{ratio:.2f}×", "", "", aim="≤ 1.2×", met=ratio <= 1.2))
+    res.details["sealed_over_unsealed"] = ratio
     for workers, run in per.items():
         res.lines.append(Line(
-            "7", f"Grader: {run['submissions']} submissions, {workers} worker{'s' * (workers > 1)}: s per submission",
+            "7", f"Grader: {run['submissions']} submissions, {workers} worker{'s' * (workers > 1)}, sealed: "
+            "s per submission",
             f"{run['seconds'] / run['submissions']:.2f} s", f"{run['seconds']:.0f} s in all, exit status "
             f"{run['returncode']}", ", ".join(f"{k}: {v}" for k, v in sorted(run["statuses"].items()))))
         for problem in run["problems"]:

@@ -343,3 +343,17 @@ def test_limits_must_be_positive_whole_numbers(field, value):
 
 def test_the_sealed_batch_stays_on_the_exercise(batch):
     assert {r.exercise for r in batch[0].values()} == {PG}
+
+
+def test_limits_only_still_grades_and_says_so_loudly(tmp_path, capsys):
+    sol = write(instructor(), tmp_path / "correct.ipynb")
+    blank = write(student(), tmp_path / "blank.ipynb")
+    flood = write(variant(student(), at_end=[FLOOD]), tmp_path / "flood.ipynb")
+    results = grade_many([sol, blank, flood], load_exercises(TESTS), workers=2, progress=False,
+                         isolation="limits-only")
+    assert [(r.total, r.status, r.isolation) for r in results] == [
+        (10, "ok", "limits-only"), (0, "ok", "limits-only"), (0, "output_limit", "limits-only")]
+    err = capsys.readouterr().err
+    assert "WARNING" in err and "without a sandbox" in err and "--isolation require" in err
+    csv_path = write_reports(results, tmp_path / "out")
+    assert csv_path.read_text().count(",limits-only,") == 3
