@@ -238,7 +238,7 @@ def test_a_submission_cannot_write_the_results_or_other_submissions(batch):
     assert "restored" not in rows["writes_results"]["message"]
     assert "raised PermissionError" in rows["writes_results"]["message"]
     data = json.loads((out / rows["writes_results"]["results"]).read_text())
-    assert data["score"] == 0 and len(data["tests"]) == 4
+    assert data["score"] == 0 and len([t for t in data["tests"] if "max_score" in t]) == 4
     with open(out / "grades.csv", newline="") as f:
         assert len(list(csv.DictReader(f))) == len(EXPECTED)
 
@@ -275,6 +275,9 @@ def test_gradescope_json_of_each_submission(batch):
         data = json.loads((out / row["results"]).read_text())
         assert data["score"] == float(row["total"])
         for t in data["tests"]:
-            assert set(t) == {"name", "score", "max_score", "status", "output", "visibility"}
-            assert t["status"] in ("passed", "failed") and 0 <= t["score"] <= t["max_score"]
+            hidden = "hidden case" in t["name"]
+            keys = {"name", "status", "output", "visibility"} | (set() if hidden else {"score", "max_score"})
+            assert set(t) == keys
+            assert t["visibility"] == ("after_due_date" if hidden else "visible")
+            assert t["status"] in ("passed", "failed") and (hidden or 0 <= t["score"] <= t["max_score"])
         assert data["output"].startswith(f"status: {row['status']}")

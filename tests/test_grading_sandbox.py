@@ -327,8 +327,8 @@ def test_require_refuses_rather_than_degrades(monkeypatch):
     sandbox._probe.cache_clear()
     try:
         with pytest.raises(RuntimeError, match="bubblewrap"):
-            choose_isolation("require", 1)
-        degraded = choose_isolation("auto", 1)
+            choose_isolation("require")
+        degraded = choose_isolation("auto")
         assert degraded.mode == "limits-only" and "WARNING" in degraded.warning
     finally:
         sandbox._probe.cache_clear()

@@ -112,7 +112,7 @@ def _isolation(args):
     from .sandbox import choose_isolation
 
     try:
-        return choose_isolation(args.isolation, args.workers)
+        return choose_isolation(args.isolation)
     except RuntimeError as exc:
         _fail(str(exc))
 

@@ -506,7 +506,7 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
     if exercise is not None and exercise not in exercises:
         raise ValueError(f"exercise must be one of {sorted(exercises)}, got {exercise!r}")
     _check_timeouts(cell_timeout, timeout)
-    isolation = isolation or choose_isolation("auto", 1)
+    isolation = isolation or choose_isolation("auto")
     limits = limits or Limits()
     if data is None:
         data = path.read_bytes()
@@ -560,7 +560,7 @@ def grade_many(paths, exercises: dict[str, Exercise], *, exercise: str | None = 
         raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
     _check_timeouts(cell_timeout, timeout)
     if not isinstance(isolation, Isolation):
-        isolation = choose_isolation(isolation, workers)
+        isolation = choose_isolation(isolation)
     if isolation.warning:
         print(isolation.warning, file=sys.stderr)
     limits = limits or Limits()

@@ -23,7 +23,8 @@ Every kernel also gets resource limits (:class:`Limits`), set with
 processes, file size, CPU time and open files. When the grader runs as root,
 each kernel runs as an unprivileged user id of its own (:data:`UID_BASE` plus a
 slot number), so that the process limit counts only that kernel's processes and
-the kernel cannot write what root owns.
+the kernel cannot write what root owns; the ids are leased across every grader
+running on the machine (:class:`_UidLease`), so no two kernels ever share one.
 
 Where bubblewrap cannot run (macOS, user namespaces disabled, some containers)
 the mode is ``limits-only``: the same limits and, as root, the same unprivileged
@@ -35,12 +36,10 @@ from __future__ import annotations
 
 import json
 import os
-import queue
 import shutil
 import subprocess
 import sys
 import tempfile
-import threading
 from dataclasses import dataclass, fields
 from functools import cache
 from pathlib import Path
@@ -51,7 +50,7 @@ __all__ = ["Limits", "ISOLATION_MODES", "Isolation", "choose_isolation", "Kernel
 ISOLATION_MODES = ("auto", "require", "limits-only")
 """``--isolation``: seal when possible, refuse to grade unless sealed, or never seal."""
 
-UID_BASE = 61_000
+UID_BASE = 270_000
 """First of the user ids a root grader gives its kernels (one per parallel worker)."""
 
 HOME = "/home/student"
@@ -105,20 +104,21 @@ class Isolation:
     mode : {"sealed", "limits-only"}
     reason : str
         Why the batch is not sealed (empty when sealed).
-    uids : tuple of int
-        The user ids the kernels run as (empty: the grader's own).
+    own_users : bool
+        Each kernel runs as an unprivileged user id of its own (the grader is root);
+        otherwise as the grader's own user.
     """
 
     mode: str
     reason: str = ""
-    uids: tuple[int, ...] = ()
+    own_users: bool = False
 
     @property
     def warning(self) -> str:
         """The sentence printed on the terminal when the batch is not sealed."""
         if self.mode == "sealed":
             return ""
-        who = ("an unprivileged user of its own" if self.uids else
+        who = ("an unprivileged user of its own" if self.own_users else
                "the grader's own user" + (" (root)" if os.geteuid() == 0 else ""))
         return (f"WARNING: grading with resource limits only, without a sandbox ({self.reason}). "
                 f"Each kernel runs as {who} and can read every file that user can read, "
@@ -317,12 +317,23 @@ def _sealed_command(home: Path, ipc: Path, stub: Path, limits: Limits, uid: int 
 
 
 @cache
-def _probe(uid: int | None) -> str:
-    """Empty when a sealed kernel can start here (as ``uid``), else the reason it cannot."""
+def _probe(own_user: bool) -> str:
+    """Empty when a sealed kernel can start here (as a user of its own), else the reason it cannot."""
     if sys.platform != "linux":
         return f"bubblewrap needs Linux, this is {sys.platform}"
     if shutil.which("bwrap") is None:
         return "bubblewrap (bwrap) is not installed; on Debian: apt-get install bubblewrap"
+    lease = _UidLease() if own_user else None
+    uid = lease.uid if lease else None
+    try:
+        reason = _probe_as(uid)
+        return _probe_as(uid) if reason else ""  # once more: a busy machine can lose one start
+    finally:
+        if lease:
+            lease.release()
+
+
+def _probe_as(uid: int | None) -> str:
     with tempfile.TemporaryDirectory(prefix="socrl-probe-") as tmp:
         root = Path(tmp)
         home, ipc = root / "home", root / "ipc"
@@ -340,24 +351,27 @@ def _probe(uid: int | None) -> str:
         except (OSError, subprocess.TimeoutExpired) as exc:
             return f"bubblewrap did not start ({exc})"
         if proc.returncode != 0 or proc.stdout.split() != ["sealed", str(uid or os.getuid())]:
-            err = (proc.stderr.strip().splitlines() or ["no message"])[-1][:200]
+            err = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1][:200]
             return f"bubblewrap cannot run here: {err}"
     return ""
 
 
 @cache
-def _uid_can_run_python(uid: int) -> bool:
-    cfg = {"limits": {}, "uid": uid, "env": {"PATH": "/usr/bin:/bin", "HOME": "/"}}
+def _uid_can_run_python() -> bool:
+    lease = _UidLease()
+    cfg = {"limits": {}, "uid": lease.uid, "env": {"PATH": "/usr/bin:/bin", "HOME": "/"}}
     try:
         proc = subprocess.run([sys.executable, "-c", _LAUNCHER, json.dumps(cfg), sys.executable,
                                "-c", "import numpy, ipykernel"], capture_output=True, timeout=60,
                               cwd="/")
     except (OSError, subprocess.TimeoutExpired):
         return False
+    finally:
+        lease.release()
     return proc.returncode == 0
 
 
-def choose_isolation(mode: str = "auto", workers: int = 1) -> Isolation:
+def choose_isolation(mode: str = "auto") -> Isolation:
     """Decide how the kernels of a batch are contained.
 
     Parameters
@@ -366,8 +380,6 @@ def choose_isolation(mode: str = "auto", workers: int = 1) -> Isolation:
         ``auto`` seals when bubblewrap can run and falls back to limits with a
         warning; ``require`` raises instead of falling back; ``limits-only``
         never seals.
-    workers : int
-        Kernels that run at once (one user id each when the grader is root).
 
     Raises
     ------
@@ -376,46 +388,85 @@ def choose_isolation(mode: str = "auto", workers: int = 1) -> Isolation:
     """
     if mode not in ISOLATION_MODES:
         raise ValueError(f"isolation must be one of {ISOLATION_MODES}, got {mode!r}")
-    root = os.geteuid() == 0
-    uids = tuple(UID_BASE + i for i in range(workers)) if root else ()
+    own = os.geteuid() == 0
     if mode != "limits-only":
-        reason = _probe(uids[0] if uids else None)
+        reason = _probe(own)
         if not reason:
-            return Isolation("sealed", "", uids)
+            return Isolation("sealed", "", own)
         if mode == "require":
             raise RuntimeError(f"--isolation require: cannot seal the kernels: {reason}")
     else:
         reason = "--isolation limits-only"
-    if uids and not _uid_can_run_python(uids[0]):
-        reason += f"; user id {uids[0]} cannot run {sys.executable}, so kernels run as root"
-        uids = ()
-    return Isolation("limits-only", reason, uids)
+    if own and not _uid_can_run_python():
+        reason += f"; an unprivileged user cannot run {sys.executable}, so kernels run as root"
+        own = False
+    return Isolation("limits-only", reason, own)
 
 
-class _UidPool:
-    """Hands each running kernel a user id of its own."""
+class _UidLease:
+    """A user id held for one kernel, by every grader on this machine at once.
 
-    def __init__(self, uids: tuple[int, ...]):
-        self._free: queue.Queue[int] = queue.Queue()
-        for uid in uids:
-            self._free.put(uid)
+    The ids :data:`UID_BASE` and up are leased through ``flock`` on a file each, in a
+    folder only root can enter: a lock is held while its kernel runs and is released
+    when the lease is returned or the grader's process ends. An id that any process
+    still runs as is skipped, so that two graders (or anything else) never share one,
+    and killing a kernel's user kills nothing of another batch.
+    """
 
-    def take(self) -> int:
-        return self._free.get()
+    def __init__(self):
+        import fcntl
 
-    def give(self, uid: int) -> None:
-        self._free.put(uid)
+        import psutil
+
+        folder = Path(tempfile.gettempdir()) / "socrl-grader-uids"
+        folder.mkdir(mode=0o700, exist_ok=True)
+        info = folder.lstat()
+        if folder.is_symlink() or info.st_uid != os.geteuid() or info.st_mode & 0o077:
+            raise RuntimeError(f"{folder} must be a folder of the grader's user, mode 700")
+        busy = set()
+        for proc in psutil.process_iter(["uids"]):
+            try:
+                if proc.info["uids"] is not None:
+                    busy.add(proc.info["uids"].real)
+            except psutil.Error:
+                continue
+        for uid in range(UID_BASE, UID_BASE + 4096):
+            if uid in busy:
+                continue
+            fd = os.open(folder / str(uid), os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o600)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                continue
+            self.uid, self._fd = uid, fd
+            return
+        raise RuntimeError(f"no free user id in {UID_BASE}..{UID_BASE + 4095}")
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
 
-_POOLS: dict[tuple[int, ...], _UidPool] = {}
-_POOLS_LOCK = threading.Lock()
+def _wait_dead(procs, timeout: float) -> None:
+    """Wait until every process is gone or a zombie (which runs nothing), for ``timeout`` s."""
+    import time
 
+    import psutil
 
-def _pool(uids: tuple[int, ...]) -> _UidPool:
-    with _POOLS_LOCK:
-        if uids not in _POOLS:
-            _POOLS[uids] = _UidPool(uids)
-        return _POOLS[uids]
+    deadline = time.monotonic() + timeout
+    while procs and time.monotonic() < deadline:
+        alive = []
+        for p in procs:
+            try:
+                if p.status() != psutil.STATUS_ZOMBIE:
+                    alive.append(p)
+            except psutil.Error:
+                continue
+        procs = alive
+        if procs:
+            time.sleep(0.01)
 
 
 class KernelJail:
@@ -444,7 +495,8 @@ class KernelJail:
         self.home.mkdir()
         self.ipc.mkdir()
         self.stub = stub_package(self.root / "stub", allowed)
-        self.uid = _pool(isolation.uids).take() if isolation.uids else None
+        self._lease = _UidLease() if isolation.own_users else None
+        self.uid = self._lease.uid if self._lease else None
         self.root.chmod(0o711)
         if self.uid is not None:
             for p in (self.home, self.ipc):
@@ -499,11 +551,12 @@ class KernelJail:
                 p.kill()
             except psutil.Error:
                 pass
-        psutil.wait_procs(victims, timeout=5)
+        _wait_dead(victims, timeout=5.0)
 
     def close(self, pid: int | None = None) -> None:
         self.kill_all(pid)
         shutil.rmtree(self.root, ignore_errors=True)
-        if self.uid is not None:
-            _pool(self.isolation.uids).give(self.uid)
+        if self._lease is not None:
+            self._lease.release()
+            self._lease = None
             self.uid = None
