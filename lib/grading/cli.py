@@ -112,7 +112,7 @@ def _isolation(args):
     from .sandbox import choose_isolation
 
     try:
-        return choose_isolation(args.isolation, args.workers)
+        return choose_isolation(args.isolation)
     except RuntimeError as exc:
         _fail(str(exc))
 
@@ -211,6 +211,15 @@ def cmd_student(args) -> int:
     _out_folder(args.out)
     for path in write_student_versions(notebooks, args.out):
         print(f"wrote {path}")
+    return 0
+
+
+def cmd_edition(args) -> int:
+    from .edition import stage_student_edition
+
+    if args.out.exists() and not args.out.is_dir():
+        _fail(f"--out must be a folder, but {args.out} is a file")
+    print(stage_student_edition(ROOT, args.out))
     return 0
 
 
@@ -391,6 +400,11 @@ def main(argv=None) -> int:
     p.add_argument("notebooks", nargs="*", type=Path)
     p.add_argument("--out", type=Path, default=ROOT / "_build" / "student")
     p.set_defaults(func=cmd_student)
+
+    p = sub.add_parser("edition", help="stage the source tree of the book's student edition in OUT "
+                       "(build it with jupyter-book build OUT)")
+    p.add_argument("--out", type=Path, default=ROOT / "_build" / "editions" / "student")
+    p.set_defaults(func=cmd_edition)
 
     p = sub.add_parser("grade", help="grade submissions into OUT/grades.csv and OUT/results/")
     p.add_argument("submissions", nargs="+", help="notebooks, or folders searched for *.ipynb")
