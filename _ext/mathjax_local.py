@@ -12,7 +12,7 @@ The MathJax configuration (``mathjax3_config``, which Sphinx writes as ``window.
 points the font loader there instead of at a CDN, and asks the CommonHTML output to break a
 display equation wider than its column into lines (``displayOverflow: "linebreak"``), so one
 source line reads as one line on a desktop and as several on a phone. MathJax measures the
-column once; ``static/mathjax_reflow.js`` measures again and re-breaks when the window's width
+column once; ``static/formula_reflow.js`` measures again and re-breaks when the window's width
 changes. (The theme lays out ``div.math`` as a flex row, which would squeeze MathJax's
 measuring element beside the TeX source; ``static/book_html.css`` gives it the whole row.)
 """
@@ -107,11 +107,11 @@ def copy_mathjax(app, exception) -> None:
 
 
 def add_reflow_script(app, config) -> None:
-    """Serve ``static/mathjax_reflow.js`` with the book and load it on every page."""
+    """Serve ``static/formula_reflow.js`` with the book and load it on every page."""
     static = str(Path(__file__).parent / "static")
     if static not in config.html_static_path:
         config.html_static_path = [*config.html_static_path, static]
-    app.add_js_file("mathjax_reflow.js")
+    app.add_js_file("formula_reflow.js")
 
 
 def setup(app) -> dict[str, bool]:

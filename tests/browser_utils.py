@@ -306,7 +306,7 @@ const started = Date.now();
 def resize(driver, window: tuple[int, int]) -> None:
     """Set the window size; wait (at most 2 s) for the layout's transitions to end and (at most
     10 s) for MathJax to re-break the displayed formulas for the new width
-    (``_ext/static/mathjax_reflow.js``)."""
+    (``_ext/static/formula_reflow.js``)."""
     driver.set_window_size(*window)
     driver.execute_async_script(_WAIT_ANIMATIONS)
     if not driver.execute_async_script(_WAIT_MATH_REFLOW):
