@@ -78,6 +78,8 @@ def test_symbolic_checks_say_where_an_answer_differs(capsys):
     assert "FAILED" in out and "not equivalent: at a = " in out and "yours:    (a - mu)/sigma" in out
     check("q11", sp.Integral(a, a))
     assert "'Integral' cannot be graded" in capsys.readouterr().out
+    check("q11", None)  # the student version's placeholder
+    assert "not written yet (score_mu is still None)" in capsys.readouterr().out
 
 
 def test_hints_escalate_from_the_idea_to_the_step(capsys):

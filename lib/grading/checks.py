@@ -57,6 +57,8 @@ def _shown(question, value):
 
 def _run_case(question, case, obj) -> tuple[bool, list[str]]:
     lines = []
+    if question.kind == "value" and obj is None:
+        return False, [f"  ✗ {case.name}: not written yet ({question.target} is still None)"]
     try:
         if question.kind == "value":
             value = obj
@@ -89,6 +91,9 @@ def _run_case(question, case, obj) -> tuple[bool, list[str]]:
 def _check_choice(question, obj) -> None:
     """A choice is checked for its form only: telling right from wrong would give it away."""
     value = obj
+    if value is None:
+        print(f"{question.id} · {question.title}\nnot written yet ({question.target} is still None)")
+        return
 
     def norm(text: str) -> str:
         return " ".join(text.split()).casefold()
