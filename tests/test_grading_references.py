@@ -204,3 +204,32 @@ def test_q10_reinforce_by_the_lecture_formula(questions):
                 score[s] += np.eye(theta.shape[1])[a] - pi[s]
             g += R * score
         np.testing.assert_allclose(c.reference(), g / states.shape[0], rtol=1e-12, atol=1e-12)
+
+
+def test_q27_measure_by_enumerating_trajectories(questions):
+    case = questions["q27"].hidden[0]
+    P, r, rho, gamma, H = case.args[:5]
+    rng = np.random.default_rng(0)
+    theta = rng.normal(size=r.shape)
+    pi = np.exp(theta) / np.exp(theta).sum(axis=1, keepdims=True)
+    J = 0.0
+    for states in itertools.product(range(3), repeat=H + 1):
+        for actions in itertools.product(range(2), repeat=H + 1):
+            p = rho[states[0]] * pi[states[0], actions[0]]
+            for t in range(1, H + 1):
+                p *= P[states[t - 1], actions[t - 1], states[t]] * pi[states[t], actions[t]]
+            J += p * sum(gamma**t * r[states[t], actions[t]] for t in range(H + 1))
+    best = max(  # the best deterministic Markov policy, one action per stage and state
+        _deterministic_value(P, r, rho, gamma, H, plan)
+        for plan in itertools.product(range(2), repeat=3 * (H + 1)))
+    assert case.measure(theta) == pytest.approx(J / best, rel=1e-12)
+    assert case.measure(np.zeros(r.shape)) < 0.9 <= case.measure(np.log(np.eye(2)[[1, 0, 1]] + 1e-12))
+
+
+def _deterministic_value(P, r, rho, gamma, H, plan):
+    plan = np.reshape(plan, (H + 1, 3))
+    V = np.zeros(3)
+    for t in range(H, -1, -1):
+        a = plan[t]
+        V = np.array([gamma**t * r[s, a[s]] + P[s, a[s]] @ V for s in range(3)])
+    return float(rho @ V)

@@ -79,7 +79,7 @@ def _run_case(question, case, obj) -> tuple[bool, list[str]]:
     if ok:
         return True, [f"  ✓ {case.name}"]
     lines.append(f"  ✗ {case.name}: {call}")
-    if question.answer == "numeric":
+    if question.answer == "numeric" and case.measure is None:
         lines += [f"      expected: {summarize(case.reference())}",
                   f"      actual:   {summarize(actual)}"]
     else:

@@ -185,6 +185,14 @@ def compare_answer(question: Question, case: Case, data, *, instant: bool = Fals
     if question.answer == "choice":
         ok, msg = compare_choice(actual, case.reference(), question.options)
         return ok, msg, actual
+    if case.measure is not None:
+        try:
+            measured = case.measure(actual)
+        except Exception as exc:  # noqa: BLE001 - an answer of the wrong form scores 0
+            return False, f"the answer cannot be measured ({type(exc).__name__}: {exc})"[:300], actual
+        ok, msg = compare_value(measured, case.reference(), case.atol, case.rtol)
+        return ok, ("" if ok else f"measured {summarize(measured)}, the target is "
+                    f"{summarize(case.reference())} ± {case.atol:g}"), actual
     ok, msg = compare_value(actual, case.reference(), case.atol, case.rtol, case.unordered_rows)
     return ok, msg, actual
 

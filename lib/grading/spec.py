@@ -57,6 +57,11 @@ class Case:
         Credit for passing this case.
     unordered_rows : bool
         Compare the rows of 2-d answers as a set (sorted lexicographically first).
+    measure : callable, optional
+        Applied to the decoded answer in the grader's process before the comparison,
+        for answers judged by what they achieve rather than by their value: the
+        trained parameters of q27 become the fraction of the optimum they reach,
+        computed exactly, and ``expected`` is the target of that fraction.
     hint : str or tuple of str
         Shown when the case fails. A tuple escalates: the first failed check
         shows the first hint (the idea), later ones the next (the step); the
@@ -72,6 +77,7 @@ class Case:
     points: float = 1.0
     unordered_rows: bool = False
     hint: str | tuple[str, ...] = ""
+    measure: Callable[[Any], Any] | None = None
 
     def __post_init__(self):
         hints = self.hint if isinstance(self.hint, tuple) else (self.hint,)

@@ -1,8 +1,12 @@
 """Questions of chapters/exercises/05_estimators_exercises.ipynb: public checks and graded cases."""
 
+import numpy as np
 import sympy as sp
 
+from lib.dp import backward_recursion
 from lib.grading.spec import Case, Exercise, Question, Variant
+from lib.mdp import FiniteMDP, expected_return
+from lib.policies import SoftmaxPolicy
 
 _theta = sp.Symbol("theta", positive=True)
 _R1, _R2, _b = sp.symbols("R1 R2 b", real=True)
@@ -28,6 +32,55 @@ def _symbolic(qid, target, title, reference, symbols, points, hints, wrong, righ
     ), wrong=tuple(Variant(n, _SETUP + s) for n, s in wrong),
         right=tuple(Variant(n, _SETUP + s) for n, s in right))
 
+
+# q27: a 3-state MDP where the uniform policy reaches 44% of the optimum J*_H.
+_P27 = np.array([[[0.9, 0.1, 0.0], [0.1, 0.0, 0.9]], [[0.8, 0.2, 0.0], [0.0, 0.9, 0.1]],
+                 [[0.0, 0.1, 0.9], [0.5, 0.5, 0.0]]])
+_R27 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+_RHO27, _GAMMA27, _H27 = np.array([1.0, 0.0, 0.0]), 0.9, 4
+
+
+def _fraction_of_optimum(theta) -> float:
+    """J_H of the softmax policy with logits theta, divided by the optimal J*_H (exact)."""
+    mdp = FiniteMDP(_P27, _R27, _RHO27, _GAMMA27)
+    best = float(_RHO27 @ backward_recursion(_P27, _R27, _H27 + 1, gamma=_GAMMA27)[0][0])
+    theta = np.asarray(theta, dtype=float).reshape(_R27.shape)
+    return expected_return(mdp, SoftmaxPolicy(*_R27.shape), theta, _H27) / best
+
+
+def _trained(seed, points=2.0, hint=""):
+    return Case(f"seed {seed}: J_H reaches 90% of the optimum", expected=1.0, atol=0.1, rtol=0,
+                args=(_P27, _R27, _RHO27, _GAMMA27, _H27, 200, 16, 0.5, seed), points=points,
+                measure=_fraction_of_optimum, hint=hint)
+
+
+_REINFORCE = """
+def train_reinforce(P, r, rho, gamma, horizon, n_iter, n_traj, step, seed):
+    P, r, rho = (np.asarray(v, dtype=float) for v in (P, r, rho))
+    n_s, n_a = r.shape
+    rng = np.random.default_rng(seed)
+    theta = np.zeros((n_s, n_a))
+    discount = gamma ** np.arange(horizon + 1)
+    for _ in range(n_iter):
+        z = theta - theta.max(axis=1, keepdims=True)
+        pi = np.exp(z) / np.exp(z).sum(axis=1, keepdims=True)
+        grad = np.zeros_like(theta)
+        for _ in range(n_traj):
+            s = rng.choice(n_s, p=rho)
+            scores, rewards = [], []
+            for t in range(horizon + 1):
+                a = rng.choice(n_a, p=pi[s])
+                score = np.zeros_like(theta)
+                score[s] -= pi[s]
+                score[s, a] += 1.0
+                scores.append(score)
+                rewards.append(discount[t] * r[s, a])
+                s = rng.choice(n_s, p=P[s, a])
+            {weights}
+            grad += sum(w * g for w, g in zip(weights, scores))
+        theta = theta {sign} step * grad / n_traj
+    return theta
+"""
 
 EXERCISE = Exercise("05_estimators_exercises", (
     _symbolic("q15", "variance_two_action", "The variance of the two-action estimator", _VAR, _TWO,
@@ -82,6 +135,21 @@ EXERCISE = Exercise("05_estimators_exercises", (
              ), right=(
                  Variant("an int", "samples_to_halve = 2**2\n"),
              )),
+    Question("q27", "train_reinforce", "REINFORCE on a small MDP", public=(
+        _trained(7, points=0.0, hint=(
+            "Each iteration: sample n_traj trajectories with the current softmax policy, estimate "
+            "the gradient, take one step of gradient ascent.",
+            "Weight the score of each whole trajectory by its discounted return, average over "
+            "the trajectories, and add step times that average to theta.")),
+    ), hidden=(_trained(11), _trained(12)), wrong=(
+        Variant("gradient descent", _REINFORCE.format(weights="weights = [sum(rewards)] * len(scores)",
+                                                      sign="-")),
+        Variant("each score weighted by its own reward only",
+                _REINFORCE.format(weights="weights = rewards", sign="+")),
+    ), right=(
+        Variant("reward-to-go weights", _REINFORCE.format(
+            weights="weights = np.cumsum(rewards[::-1])[::-1]", sign="+")),
+    )),
     Question("q19", "trajectory_score_depends_on", "What the score of a trajectory depends on",
              kind="value", answer="choice", options=("A", "B", "C"), hidden=(
                  Case("the right option", expected="A", atol=0, rtol=0),
