@@ -2,21 +2,20 @@ r"""The exact expected cost of a linear feedback on a linear system with additiv
 
 For :math:`s_{t+1} = A s_t + B u_t + w_t`, :math:`w_t \sim \mathcal N(0, W)` independent,
 and the feedback :math:`u_t = -L_t s_t`, the second moment
-:math:`M_t = \mathbb E[s_t s_t^\top]` obeys
+:math:`M_t = \mathbb E[s_t s_t^\top]` starts from :math:`M_0 = s_0 s_0^\top` and obeys
 
 .. math::
 
-    M_0 = s_0 s_0^\top, \qquad M_{t+1} = (A - B L_t)\, M_t\, (A - B L_t)^\top + W,
+    M_{t+1} = (A - B L_t)\, M_t\, (A - B L_t)^\top + W .
 
-and the expected cost is
+Because :math:`\mathbb E[s^\top Q s] = \operatorname{tr}(Q\, \mathbb E[s s^\top])`, the expected cost
+:math:`\mathbb E\big[\sum_{t<K} (s_t^\top Q s_t + u_t^\top R u_t) + s_K^\top Q_K s_K\big]` is
 
 .. math::
 
-    \mathbb E\Big[\sum_{t=0}^{K-1} (s_t^\top Q s_t + u_t^\top R u_t) + s_K^\top Q_K s_K\Big]
-    = \sum_{t=0}^{K-1} \operatorname{tr}\big((Q + L_t^\top R L_t) M_t\big) + \operatorname{tr}(Q_K M_K),
+    \sum_{t=0}^{K-1} \operatorname{tr}\big((Q + L_t^\top R L_t) M_t\big) + \operatorname{tr}(Q_K M_K) .
 
-because :math:`\mathbb E[s^\top Q s] = \operatorname{tr}(Q\, \mathbb E[s s^\top])`. No sampling:
-the cost is exact. With :math:`W = 0` it is the cost of the deterministic closed loop.
+No sampling: the cost is exact. With :math:`W = 0` it is the cost of the deterministic closed loop.
 """
 
 from __future__ import annotations
