@@ -181,7 +181,9 @@ def reinforce_gradient(
 def exact_policy_gradient(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int | None) -> np.ndarray:
     r"""The exact :math:`\nabla_\theta J_H(\pi_\theta)` on a finite MDP, without sampling.
 
-    Taking the expectation of the reward-to-go estimator step by step gives
+    Taking the expectation of the reward-to-go estimator step by step (conditioning the
+    :math:`t`-th term on :math:`(s_t, a_t)`; the book derives it in Chapter 5, § The form the
+    library computes) gives
 
     .. math::
 
