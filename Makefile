@@ -112,9 +112,10 @@ constraints:
 		| grep -v '^socrl-book'; } > constraints.new && mv constraints.new constraints.txt
 	rm -rf $(BUILD)/pin-venv
 
-# Chromium prints every page of the built book; pypdf joins them (needs chromium, chromium-driver).
+# Chromium prints every page of the built book with page headers and numbers; pypdf puts the
+# contents in front and adds bookmarks (tests/book_pdf.py; needs chromium, chromium-driver).
 pdf: book system-packages
-	$(BIN)/python tests/browser_utils.py pdf $(BUILD)/html $(BUILD)/book.pdf
+	$(BIN)/python tests/book_pdf.py $(BUILD)/html $(BUILD)/book.pdf
 
 lint: $(STAMP)
 	$(BIN)/ruff check lib tests benchmarks tools chapters
@@ -148,7 +149,7 @@ gradescope: $(STAMP)
 
 # Side-by-side measurements (benchmarks/README.md); BENCH_FLAGS=--quick for a smoke run.
 BENCH_FLAGS ?=
-bench: $(STAMP)
+bench: $(STAMP) $(MATHJAX) system-packages
 	$(BIN)/python benchmarks/run.py --out $(BUILD)/bench $(BENCH_FLAGS)
 
 .PHONY: bench

@@ -26,8 +26,9 @@ axe-core rates serious):
   named "Book".
 
 ``static/book_html.css`` darkens links inside the tinted theorem and exercise boxes to a
-contrast of 4.5:1 (WCAG 2 AA), and wraps long code lines in print so that none is cut off
-at the edge of the PDF's page.
+contrast of 4.5:1 (WCAG 2 AA), and holds the print styles: long code lines wrap, no button,
+toggle, sidebar or search field prints, hidden code cells print their output only, and the
+blocks ``static/book_print.js`` marks as short (at most half a page) do not break across pages.
 """
 
 from __future__ import annotations
@@ -102,6 +103,7 @@ def add_stylesheet(app, config) -> None:
     if static not in config.html_static_path:
         config.html_static_path = [*config.html_static_path, static]
     app.add_css_file("book_html.css")
+    app.add_js_file("book_print.js")
 
 
 def setup(app) -> dict[str, bool]:

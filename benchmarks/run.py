@@ -457,6 +457,24 @@ def measure(cmd: list[str], cwd: Path, log: Path) -> dict:
 def _copy_book(dest: Path) -> None:
     ignore = shutil.ignore_patterns(".venv", "_build", ".git", ".ipynb_checkpoints", "__pycache__")
     shutil.copytree(ROOT, dest, ignore=ignore)
+    if (ROOT / "_build" / "vendor").is_dir():  # MathJax, which the build serves (installed by make)
+        (dest / "_build").mkdir(exist_ok=True)
+        (dest / "_build" / "vendor").symlink_to(ROOT / "_build" / "vendor")
+
+
+def _print_book(html: Path, cfg: Config) -> RowResult:
+    """Row 6: ``make pdf``'s printing of the built book: seconds and pages."""
+    from pypdf import PdfReader
+
+    res = RowResult()
+    out = cfg.out / "book.pdf"
+    run = measure([sys.executable, str(ROOT / "tests" / "book_pdf.py"), str(html), str(out)], ROOT,
+                  cfg.out / "book-pdf.log")
+    pages = len(PdfReader(out).pages) if run["returncode"] == 0 and out.is_file() else 0
+    res.details["pdf"] = {**run, "pages": pages}
+    res.lines.append(Line("6", "Book: printed PDF (make pdf)", f"{pages} pages",
+                          f"exit status {run['returncode']}", f"{run['seconds']:.0f} s to print"))
+    return res
 
 
 def row_book(cfg: Config) -> RowResult:
@@ -474,6 +492,7 @@ def row_book(cfg: Config) -> RowResult:
         records = get_cache(str(cache_dir)).list_cache_records() if cache_dir.exists() else []
         times = {Path(r.uri).relative_to(src).as_posix(): float(r.data.get("execution_seconds", np.nan))
                  for r in records}
+        printed = _print_book(Path(tmp) / "out" / "_build" / "html", cfg) if build["returncode"] == 0 else None
     log_text = (cfg.out / "book-build.log").read_text(encoding="utf-8", errors="replace")
     warnings = log_text.count("WARNING:")
     failed = sorted({Path(m).relative_to(src).as_posix()
@@ -490,6 +509,9 @@ def row_book(cfg: Config) -> RowResult:
             "6", "Book: slowest notebook's execution",
             f"{times[slowest]:.1f} s", slowest, f"median {np.median(list(times.values())):.1f} s",
             "< 10 s each", times[slowest] < 10))
+    if printed is not None:
+        res.details.update(printed.details)
+        res.lines += printed.lines
     if cfg.make_test:
         test = measure(["make", "test"], ROOT, cfg.out / "make-test.log")
         res.details["make_test"] = test

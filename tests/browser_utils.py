@@ -1,9 +1,6 @@
-"""Serve the built book on 127.0.0.1, drive headless Chromium over it, print it to PDF.
+"""Serve the built book on 127.0.0.1 and drive headless Chromium over it.
 
-Used by the browser tests (``tests/test_browser.py``) and by ``make pdf``::
-
-    python tests/browser_utils.py pdf _build/html _build/book.pdf
-
+Used by the browser tests (``tests/test_browser.py``) and by ``make pdf`` (``tests/book_pdf.py``).
 The browser is Debian's Chromium with its ChromeDriver (``/usr/bin/chromium`` and
 ``/usr/bin/chromedriver``; override with the environment variables ``CHROMIUM`` and
 ``CHROMEDRIVER``). It resolves no host name but 127.0.0.1, so a page that needs the network
@@ -12,16 +9,12 @@ The browser is Debian's Chromium with its ChromeDriver (``/usr/bin/chromium`` an
 
 from __future__ import annotations
 
-import argparse
-import base64
 import contextlib
 import functools
 import html.parser
 import http.server
-import io
 import os
 import re
-import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -324,109 +317,3 @@ def heading(driver) -> str:
         return c.textContent.replace(/\\s+/g, ' ').trim();
         """
     )
-
-
-# ----------------------------------------------------------------------------- PDF
-
-
-def print_page(driver) -> bytes:
-    """Print the page the browser shows to PDF (A4, 1.5 cm margins, with backgrounds)."""
-    from selenium.webdriver.common.print_page_options import PrintOptions
-
-    options = PrintOptions()
-    options.page_width, options.page_height = 21.0, 29.7
-    options.margin_top = options.margin_bottom = 1.5
-    options.margin_left = options.margin_right = 1.5
-    options.background = True
-    return base64.b64decode(driver.print_page(options))
-
-
-def merge_pdf(parts: list[tuple[str, bytes]], out: Path) -> list[tuple[str, int]]:
-    """Join printed pages into one PDF file, with one bookmark per part.
-
-    Parameters
-    ----------
-    parts
-        ``(title, pdf bytes)`` of each book page, in reading order.
-    out
-        The PDF file to write.
-
-    Returns
-    -------
-    list of (str, int)
-        Each part's title and the number of its first PDF page (counting from 0).
-    """
-    from pypdf import PdfReader, PdfWriter
-
-    writer = PdfWriter()
-    starts = []
-    for title, data in parts:
-        start = len(writer.pages)
-        writer.append(PdfReader(io.BytesIO(data)))
-        writer.add_outline_item(title=title, page_number=start)
-        starts.append((title, start))
-    writer.add_metadata({"/Title": _book_title()})
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("wb") as fh:
-        writer.write(fh)
-    return starts
-
-
-def print_pdf(driver, base_url: str, pages: list[str], out: Path) -> list[tuple[str, int]]:
-    """Print ``pages`` (paths below ``base_url``) to one PDF file, in the given order.
-
-    Each page is printed once MathJax has typeset it and its images have loaded; see
-    :func:`merge_pdf` for what is returned.
-    """
-    parts = []
-    for page in pages:
-        state = open_page(driver, base_url + page)
-        if state.get("mathjax") == "timeout" or "error" in state:
-            raise RuntimeError(f"{page}: MathJax did not finish typesetting: {state}")
-        wait_for_images(driver)
-        parts.append((heading(driver) or driver.title, print_page(driver)))
-    return merge_pdf(parts, out)
-
-
-def _book_title() -> str:
-    config = yaml.safe_load((BOOK_ROOT / "_config.yml").read_text(encoding="utf8"))
-    return str(config.get("title", ""))
-
-
-def book_pdf(html_dir: Path, out: Path, book_root: Path = BOOK_ROOT) -> int:
-    """Print every page of the built book at ``html_dir`` in table-of-contents order.
-
-    Returns
-    -------
-    int
-        The number of pages of the PDF written to ``out``.
-    """
-    from pypdf import PdfReader
-
-    pages = [f"{name}.html" for name in toc_docnames(book_root)]
-    absent = [p for p in pages if not (html_dir / p).exists()]
-    if absent:
-        raise FileNotFoundError(f"not in the built book at {html_dir}: {', '.join(absent)}")
-    with serve(html_dir) as base_url:
-        driver = chromium()
-        try:
-            print_pdf(driver, base_url, pages, out)
-        finally:
-            driver.quit()
-    return len(PdfReader(out).pages)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    pdf = sub.add_parser("pdf", help="print the built book to one PDF file, in TOC order")
-    pdf.add_argument("html_dir", type=Path, help="the built HTML, e.g. _build/html")
-    pdf.add_argument("out", type=Path, help="the PDF file to write, e.g. _build/book.pdf")
-    args = parser.parse_args(argv)
-    count = book_pdf(args.html_dir, args.out)
-    print(f"Wrote {args.out.resolve()} ({count} pages).")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

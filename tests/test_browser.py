@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from book_pdf import MARGINS_CM, print_book
 from browser_utils import (
     BOOK_ROOT,
     DESKTOP,
@@ -29,15 +30,14 @@ from browser_utils import (
     built_pages,
     chromium,
     heading,
-    merge_pdf,
     open_page,
     page_title,
-    print_page,
     resize,
     serve,
     toc_source,
     wait_for_images,
 )
+from pdf_pages import pdf_layout
 
 SCREENSHOTS = BOOK_ROOT / "_build" / "screenshots"
 
@@ -163,7 +163,6 @@ class PageReport:
     axe: dict = field(default_factory=dict)
     screenshot: Path | None = None
     heading: str = ""
-    pdf: bytes = b""
     too_wide: dict[str, list[dict]] = field(default_factory=dict)
 
 
@@ -232,15 +231,10 @@ def _screenshot_name(page: str) -> str:
 
 @pytest.fixture(scope="session")
 def reports(built_book, book_url, browser, summary) -> dict[str, PageReport]:
-    """Visit every built page once and record everything the tests below judge.
-
-    The pages of the table of contents are also printed to PDF there, as ``make pdf``
-    prints them, so the PDF test needs no second visit.
-    """
+    """Visit every built page once and record everything the tests below judge."""
     axe = _axe_source()
     pages = built_pages(built_book.html)
     assert pages, "the build produced no pages"
-    in_toc = {f"{d}.html" for d in built_book.docnames}
     (SCREENSHOTS / "phone").mkdir(parents=True, exist_ok=True)
     found: dict[str, PageReport] = {}
     seconds = Counter()
@@ -257,10 +251,6 @@ def reports(built_book, book_url, browser, summary) -> dict[str, PageReport]:
         report.title = report.probe["title"]
         report.heading = heading(browser)
         seconds["load and typeset"] += time.perf_counter() - started
-        started = time.perf_counter()
-        if page in in_toc:
-            report.pdf = print_page(browser)
-        seconds["print"] += time.perf_counter() - started
         started = time.perf_counter()
         report.too_wide["desktop"] = browser.execute_script(_TOO_WIDE)
         browser.execute_script("window.scrollTo(0, 0)")
@@ -451,22 +441,85 @@ def _normalized(text: str) -> str:
     return re.sub(r"[^0-9a-z]+", "", unicodedata.normalize("NFKC", text).lower())
 
 
-def test_pdf_of_the_lecture(built_book, reports, tmp_path, summary):
-    """``make pdf``'s printing: every TOC page in order, each chapter title in the text."""
+#: Words of the web page's controls that a printed page must not show.
+WIDGET_LABELS = (
+    "Show code cell", "Hide code cell", "Skip to main content", "Back to top", "Ctrl+K",
+    "Color mode", "Toggle navigation", "Launch Binder", "Download source", "Copy to clipboard",
+    "Click to show", "Click to hide", "Fullscreen mode", "Print to PDF",
+)
+#: A frame (a shaded code cell, output or box) may hold this many centimetres of rows without
+#: text: its padding and blank lines, and where a box breaks at a page's foot the room left
+#: under its last line when the next unbreakable piece (a formula, two lines of a paragraph, a
+#: short cell) moved on (the box's shading runs to the foot of the page). A frame whose content
+#: all moved to the next page, the fault this guards against, leaves much more.
+EMPTY_FRAME_CM = 2.0
+
+
+@pytest.fixture(scope="session")
+def printed_book(built_book, book_url, browser, reports, tmp_path_factory, summary):
+    """``make pdf``'s PDF of the strict build, printed by the session's browser."""
+    out = tmp_path_factory.mktemp("pdf") / "book.pdf"
+    started = time.perf_counter()
+    chapters = print_book(browser, book_url, built_book.docnames, out)
+    resize(browser, DESKTOP)
+    summary.append(f"pdf: printed in {time.perf_counter() - started:.1f} s")
+    return out, chapters
+
+
+def test_pdf_follows_the_table_of_contents(printed_book, built_book, summary):
+    """Contents first, then every TOC page from a new PDF page, each title in the text, bookmarks in order."""
     from pypdf import PdfReader
 
-    pages = [f"{d}.html" for d in built_book.docnames]
-    out = tmp_path / "book.pdf"
-    starts = merge_pdf([(reports[p].heading, reports[p].pdf) for p in pages], out)
+    out, chapters = printed_book
     reader = PdfReader(out)
     count = len(reader.pages)
-    summary.append(f"pdf: {count} pages for {len(pages)} book pages")
-    assert count >= len(pages)
-    assert [s for _, s in starts] == sorted(s for _, s in starts)
-    assert len({s for _, s in starts}) == len(pages), "each book page starts a new PDF page"
-    text = _normalized(" ".join(p.extract_text() or "" for p in reader.pages))
-    titles = [page_title(built_book.html / p) for p in pages]
+    summary.append(f"pdf: {count} pages for {len(chapters)} book pages")
+    titles = [page_title(built_book.html / f"{d}.html") for d in built_book.docnames]
     assert all(titles), titles
-    missing = [t for t in titles if _normalized(t) not in text]
-    assert not missing, f"chapter titles not found in the PDF text: {missing}"
-    assert [t for t, _ in starts] == titles, "PDF bookmarks follow the table of contents"
+    assert [c.title for c in chapters] == titles
+    starts = [c.first_page for c in chapters]
+    assert starts == sorted(set(starts)) and starts[0] >= 2, starts
+    assert count == chapters[-1].first_page + chapters[-1].page_count - 1
+    pages = [_normalized(p.extract_text() or "") for p in reader.pages]
+    for chapter in chapters:
+        assert _normalized(chapter.title) in pages[chapter.first_page - 1], f"{chapter.title} not on its first page"
+        footer = pages[chapter.first_page - 1]
+        assert footer.endswith(str(chapter.first_page)), f"page {chapter.first_page} does not carry its number"
+    contents = pages[0]
+    assert _normalized("Contents") in contents
+    for chapter in chapters:
+        assert _normalized(chapter.title) + str(chapter.first_page) in contents, f"contents miss {chapter.title}"
+    top = [(item.title, reader.get_destination_page_number(item) + 1)
+           for item in reader.outline if not isinstance(item, list)]
+    assert top == [("Contents", 1)] + [(c.title, c.first_page) for c in chapters], "bookmarks follow the contents"
+    sections = sum(len(item) for item in reader.outline if isinstance(item, list))
+    assert sections >= len(chapters), f"only {sections} section bookmarks"
+    assert reader.page_mode == "/UseOutlines"
+
+
+def test_pdf_shows_no_widget(printed_book):
+    from pypdf import PdfReader
+
+    out, _ = printed_book
+    found = []
+    for number, page in enumerate(PdfReader(out).pages, start=1):
+        text = " ".join((page.extract_text() or "").split())
+        found += [f"page {number}: {label!r}" for label in WIDGET_LABELS if label.lower() in text.lower()]
+    assert not found, "controls of the web page printed:\n" + "\n".join(found)
+
+
+def test_pdf_pages_are_full_and_frames_never_empty(printed_book, summary):
+    """Every page but a chapter's last (and the contents) is at least a third full; no frame
+    holds more than EMPTY_FRAME_CM of rows without text (pdf_pages.py says how both are measured)."""
+    out, chapters = printed_book
+    layout = pdf_layout(out, MARGINS_CM)
+    last = {c.first_page + c.page_count - 1 for c in chapters} | {1}
+    sparse = [f"page {p.number}: {p.fullness:.0%} full" for p in layout if p.number not in last and p.fullness < 1 / 3]
+    empty = [f"page {p.number}: {p.longest_empty_frame:.1f} cm of frame without text"
+             for p in layout if p.longest_empty_frame > EMPTY_FRAME_CM]
+    inner = [p.fullness for p in layout if p.number not in last]
+    summary.append(f"pdf: pages but each chapter's last {min(inner):.0%} to {max(inner):.0%} full "
+                   f"(median {sorted(inner)[len(inner) // 2]:.0%}); longest frame without text "
+                   f"{max(p.longest_empty_frame for p in layout):.1f} cm")
+    assert not sparse, "pages less than a third full:\n" + "\n".join(sparse)
+    assert not empty, "frames without text across a page break:\n" + "\n".join(empty)
