@@ -58,11 +58,11 @@ class Policy(Protocol):
 
     @property
     def shape(self) -> tuple[int, ...]:
-        """The shape of :math:`\theta`."""
+        r"""The shape of :math:`\theta`."""
         ...
 
     def init(self, rng: np.random.Generator) -> np.ndarray:
-        """An initial :math:`\theta`, of shape :attr:`shape`."""
+        r"""An initial :math:`\theta`, of shape :attr:`shape`."""
         ...
 
     def log_prob(self, theta, states, actions) -> np.ndarray:

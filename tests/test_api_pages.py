@@ -6,6 +6,7 @@ The first tests read the sources only; the last ones read the strict build of ``
 
 from __future__ import annotations
 
+import ast
 import importlib
 import inspect
 import pkgutil
@@ -70,6 +71,18 @@ def test_every_public_name_and_member_has_its_own_docstring(module):
         if (inspect.isclass(obj) or inspect.isfunction(obj)) and not obj.__doc__:
             missing.append(name)
     assert not missing, f"lib.{module}: public names without a docstring: {missing}"
+
+
+def test_no_docstring_holds_a_control_character():
+    """A ``\\t`` or ``\\b`` in a docstring that is not raw (``:math:`\\theta```) becomes a tab or a backspace."""
+    bad = []
+    for path in sorted((BOOK_ROOT / "lib").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf8"))):
+            if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+                doc = ast.get_docstring(node, clean=False) or ""
+                if any(c in doc for c in "\t\b\v\f\r\a"):
+                    bad.append(f"{path.relative_to(BOOK_ROOT)}: {getattr(node, 'name', 'module')}")
+    assert not bad, f"docstrings with a control character (make them raw, r\"\"\"...\"\"\"): {bad}"
 
 
 def test_the_package_page_lists_every_name_lib_exports():
