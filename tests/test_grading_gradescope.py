@@ -106,3 +106,16 @@ def test_run_autograder_without_a_notebook(tmp_path, bundle):
     root = autograder_tree(tmp_path, bundle, {"answers.pdf": b"%PDF-1.4"})
     data = run_autograder(root)
     assert data["score"] == 0 and "no notebook" in data["output"]
+
+
+def test_a_symbolic_exercise_grades_through_the_bundle(tmp_path):
+    """Symbolic answers cross the sealed kernel as trees and are decided in the bundle's grader."""
+    name = "04_policies_exercises"
+    zipped = build_bundle(name, tmp_path / "bundle")
+    root = autograder_tree(tmp_path, zipped, {f"{name}.ipynb": instructor(name)})
+    data = run_autograder(root)
+    questions = [t for t in data["tests"] if "max_score" in t]
+    assert data["score"] == sum(t["max_score"] for t in questions) > 0, data["output"]
+    assert data["extra_data"]["isolation"] == "sealed"
+    blank = autograder_tree(tmp_path / "blank", zipped, {f"{name}.ipynb": student(name)})
+    assert run_autograder(blank)["score"] == 0
