@@ -112,12 +112,25 @@ def reference_uses(cells: list[str], exercise) -> dict[str, str]:
                 why = _binding_reason(node, q.target, names, allowed)
                 if why:
                     out[q.id] = why
-        if q.id not in out and loads:
-            targets = {n.name for t in trees if t is not None for n in t.body
-                       if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)}
-            if q.target not in targets:
-                out[q.id] = f"{q.target} comes from code loaded from the library ({loads[0]})"
+        if q.id not in out and loads and q.target in _bound_not_defined(trees):
+            out[q.id] = f"{q.target} comes from code loaded from the library ({loads[0]})"
     return out
+
+
+def _bound_not_defined(trees) -> set[str]:
+    """Names the notebook binds by assignment or import but never by a ``def`` of its own."""
+    bound, defined = set(), set()
+    for tree in trees:
+        for node in (tree.body if tree is not None else []):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                defined.add(node.name)
+            elif isinstance(node, ast.Assign):
+                bound |= {t.id for t in node.targets if isinstance(t, ast.Name)}
+            elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                bound.add(node.target.id)
+            elif isinstance(node, ast.Import | ast.ImportFrom):
+                bound |= {a.asname or a.name.split(".")[0] for a in node.names}
+    return bound - defined
 
 
 def _binding_reason(node: ast.stmt, target: str, names: dict[str, str], allowed: set[str]) -> str:
@@ -162,11 +175,7 @@ def library_origin(obj, _depth: int = 0) -> str | None:
     scope = getattr(func, "__globals__", None)
     if code is None or not isinstance(scope, dict):
         return None
-    for cell in getattr(func, "__closure__", None) or ():
-        try:
-            value = cell.cell_contents
-        except ValueError:
-            continue
+    for value in [*_closure_values(func), *_global_values(code, scope)]:
         found = _module_of(value)
         if _forbidden(found, set()):
             return found
@@ -174,22 +183,27 @@ def library_origin(obj, _depth: int = 0) -> str | None:
             inner = library_origin(value, _depth + 1)
             if inner:
                 return inner
-    stack, seen = [code], set()
+    return None
+
+
+def _closure_values(func) -> list:
+    values = []
+    for cell in getattr(func, "__closure__", None) or ():
+        try:
+            values.append(cell.cell_contents)
+        except ValueError:
+            continue
+    return values
+
+
+def _global_values(code: types.CodeType, scope: dict) -> list:
+    """The globals that ``code`` and the code nested in it name."""
+    values, stack, seen = [], [code], set()
     while stack:
         c = stack.pop()
         if id(c) in seen:
             continue
         seen.add(id(c))
-        for name in c.co_names:
-            value = scope.get(name)
-            if value is None:
-                continue
-            found = _module_of(value)
-            if _forbidden(found, set()):
-                return found
-            if isinstance(value, types.FunctionType) and value is not func:
-                inner = library_origin(value, _depth + 1)
-                if inner:
-                    return inner
+        values += [scope[name] for name in c.co_names if scope.get(name) is not None]
         stack += [k for k in c.co_consts if isinstance(k, types.CodeType)]
-    return None
+    return values
