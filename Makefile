@@ -32,6 +32,10 @@ LAB_FLAGS ?=
 # axe-core (the accessibility engine of the browser test), from the npm registry, pinned.
 AXE_VERSION := 4.14.1
 AXE := $(BUILD)/vendor/axe-core-$(AXE_VERSION)/node_modules/axe-core/axe.min.js
+# MathJax 4 and its default font, from the npm registry, pinned; _ext/mathjax_local.py serves
+# them from the book (it reads this version from here).
+MATHJAX_VERSION := 4.1.3
+MATHJAX := $(BUILD)/vendor/mathjax-$(MATHJAX_VERSION)/node_modules/mathjax/tex-chtml.js
 
 help:
 	@echo "make book     build the HTML book (student edition; EDITION=instructor for solutions) into $(BUILD)/html"
@@ -62,6 +66,11 @@ system-packages:
 $(AXE): | system-packages
 	npm install --silent --no-save --no-audit --no-fund --prefix $(BUILD)/vendor/axe-core-$(AXE_VERSION) axe-core@$(AXE_VERSION)
 
+$(MATHJAX):
+	@bash .ci/install-system-packages npm
+	npm install --silent --no-save --no-audit --no-fund --prefix $(BUILD)/vendor/mathjax-$(MATHJAX_VERSION) \
+		mathjax@$(MATHJAX_VERSION) @mathjax/mathjax-newcm-font@$(MATHJAX_VERSION)
+
 $(LAB_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[lab]'
 	touch $@
@@ -72,7 +81,7 @@ EDITION ?= student
 
 # Build into a staging folder and move it into place only when the whole build succeeded,
 # so a failed build never leaves a half-written book behind that looks whole.
-book: $(STAMP)
+book: $(STAMP) $(MATHJAX)
 	@case "$(EDITION)" in student|instructor) ;; \
 	  *) echo "make book: EDITION must be student or instructor, not '$(EDITION)'"; exit 2;; esac; \
 	start=$$(date +%s); \
@@ -89,7 +98,7 @@ book: $(STAMP)
 unit: $(STAMP)
 	$(BIN)/python -m pytest tests -m "$(UNIT_MARKS)" -p no:cacheprovider -q
 
-test: $(STAMP) $(LAB_STAMP) lint system-packages $(AXE)
+test: $(STAMP) $(LAB_STAMP) lint system-packages $(AXE) $(MATHJAX)
 	AXE_CORE_JS=$(AXE) $(BIN)/python -m pytest tests chapters --nbval --nbval-sanitize-with tests/nbval_sanitize.cfg \
 		--nbval-current-env -p no:cacheprovider
 
