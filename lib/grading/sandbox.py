@@ -309,9 +309,16 @@ def check(qid=None, obj=None):
 def _sealed_command(home: Path, ipc: Path, stub: Path, limits: Limits, uid: int | None,
                     kernel_argv: list[str]) -> list[str]:
     env = kernel_env(ipc)
-    outer = {"limits": _rlimits(limits, uid is not None), "uid": None, "env": env}
-    inner = [sys.executable, "-c", _LAUNCHER, json.dumps({"limits": {}, "uid": uid, "env": env})] \
-        if uid is not None else []
+    rlimits = _rlimits(limits, uid is not None)
+    if uid is None:
+        outer, inner = {"limits": rlimits, "uid": None, "env": env}, []
+    else:
+        # The process limit counts the processes of the real user: root's while bwrap sets up
+        # the sandbox (hundreds, on a busy machine), so it is set just before the switch to
+        # the kernel's own user, by the launcher inside the sandbox.
+        nproc = {"RLIMIT_NPROC": rlimits.pop("RLIMIT_NPROC")}
+        outer = {"limits": rlimits, "uid": None, "env": env}
+        inner = [sys.executable, "-c", _LAUNCHER, json.dumps({"limits": nproc, "uid": uid, "env": env})]
     return [sys.executable, "-c", _LAUNCHER, json.dumps(outer),
             *_bwrap_args(home, ipc, stub, uid is not None), *inner, *kernel_argv]
 
