@@ -20,10 +20,7 @@ def _score(theta, s, a):
 
 def _reinforce(theta, states, actions, rewards, gamma):
     def ref():
-        n, steps = actions.shape
-        padded = np.concatenate([states, states[:, -1:]], axis=1).astype(np.uint64)
-        traj = Trajectories(padded, actions.astype(np.uint64), np.asarray(rewards, dtype=float),
-                            np.ones((n, steps), dtype=bool))
+        traj = Trajectories.from_steps(states, actions, np.asarray(rewards, dtype=float))
         return reinforce_gradient(traj, SoftmaxPolicy(*theta.shape), theta, gamma)
     return ref
 
