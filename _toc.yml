@@ -34,4 +34,5 @@ parts:
       - file: api/lq
       - file: api/pendulum_grid
       - file: api/evidence
+      - file: api/grading
       - file: api/plotting

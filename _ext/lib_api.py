@@ -22,6 +22,7 @@ from typing import Any
 PACKAGE = "lib"
 EXTERNAL_TYPES = {("py:class", name) for name in (
     "numpy.ndarray", "numpy.random.Generator", "numpy.random._generator.Generator", "numpy.dtype",
+    "pathlib.Path",
 )}
 
 

@@ -22,8 +22,8 @@ import lib
 sys.path.insert(0, str(BOOK_ROOT / "_ext"))
 from lib_api import canonical_target  # noqa: E402
 
-# The grader's modules are documented for instructors in chapters/exercises/README.md.
-UNDOCUMENTED_PACKAGES = {"grading"}
+# Every module has a page; lib.grading's holds the grader's modules too (api/grading.md).
+UNDOCUMENTED_PACKAGES: set[str] = set()
 
 
 def _public_modules() -> list[str]:

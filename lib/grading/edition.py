@@ -3,7 +3,7 @@
 The instructor edition is the repository itself: every exercise page shows the
 solutions folded behind a toggle. The student edition is built from a staging
 tree that links to every source of the book except the exercise notebooks, which
-are replaced by their student versions (:func:`lib.grading.student.student_notebook`
+are replaced by their student versions (``lib.grading.student.student_notebook``
 with the ``{exercise}`` blocks kept for the book): solutions become
 ``raise NotImplementedError()``, outputs are cleared, demonstration cells that need
 a solution are dropped, and the exercise pages are not executed (their outputs

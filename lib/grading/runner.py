@@ -12,11 +12,11 @@ For one submission the grader
    pressing "Run all" would see them;
 4. for each question, sends one harness cell: it calls the student's function on
    the hidden inputs *in the kernel*, encodes the returned values as JSON data
-   (:mod:`lib.grading.codec`) and publishes them under a private MIME type with a
+   (``lib.grading.codec``) and publishes them under a private MIME type with a
    nonce drawn afresh for that cell;
 5. reads back only that output of that cell, decodes it as plain data and
    compares it with the references *in the grader's process*
-   (:mod:`lib.grading.compare`).
+   (``lib.grading.compare``).
 
 The references and the comparison never enter the kernel, so replacing
 ``numpy.isclose``, builtins or the check functions inside the notebook changes

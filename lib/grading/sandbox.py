@@ -13,7 +13,7 @@ A grading kernel runs a student's code, so it is treated as hostile. On Linux wi
   grader's output folder;
 - a stand-in ``lib`` package on its path that holds only ``lib.grading.check``
   (which does nothing there) and the modules the exercise allows
-  (:attr:`lib.grading.spec.Exercise.allowed`), so the reference implementations
+  (``allowed`` of :class:`lib.grading.spec.Exercise`), so the reference implementations
   cannot be imported, found or read;
 - the kernel's connection file and ZeroMQ sockets in a folder bound into this
   sandbox alone.
@@ -24,7 +24,7 @@ processes, file size, CPU time and open files. When the grader runs as root,
 each kernel runs as an unprivileged user id of its own (:data:`UID_BASE` plus a
 slot number), so that the process limit counts only that kernel's processes and
 the kernel cannot write what root owns; the ids are leased across every grader
-running on the machine (:class:`_UidLease`), so no two kernels ever share one.
+running on the machine (``_UidLease``), so no two kernels ever share one.
 
 Where bubblewrap cannot run (macOS, user namespaces disabled, some containers)
 the mode is ``limits-only``: the same limits and, as root, the same unprivileged
@@ -101,7 +101,8 @@ class Isolation:
 
     Attributes
     ----------
-    mode : {"sealed", "limits-only"}
+    mode : str
+        ``"sealed"`` or ``"limits-only"``.
     reason : str
         Why the batch is not sealed (empty when sealed).
     own_users : bool
@@ -251,7 +252,7 @@ def stub_package(folder: Path, allowed: tuple[str, ...] = ()) -> Path:
 
     It holds ``lib.grading.check``, which prints one line and checks nothing, the
     source files of the ``allowed`` modules, and an import hook that answers every
-    other ``lib`` module with an ImportError containing :data:`BLOCKED_MARKER`.
+    other ``lib`` module with an ImportError containing ``BLOCKED_MARKER``.
 
     Returns
     -------

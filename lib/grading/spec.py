@@ -152,9 +152,9 @@ class Question:
     answer : {"numeric", "symbolic", "choice"}
         How an answer is compared with a case's reference, in the grader's process:
         ``"numeric"``: numbers and arrays within ``atol`` and ``rtol``
-        (:func:`lib.grading.compare.compare_value`); ``"symbolic"``: a SymPy
+        (``lib.grading.compare.compare_value``); ``"symbolic"``: a SymPy
         expression, matrix or tuple, equivalent to the reference
-        (:mod:`lib.grading.symbolic`; ``rtol`` is the spot checks' tolerance);
+        (``lib.grading.symbolic``; ``rtol`` is the spot checks' tolerance);
         ``"choice"``: one of ``options``, equal to the reference option.
     symbols : mapping
         For ``answer="symbolic"``: the symbols the answer may use, with their
@@ -212,7 +212,7 @@ class Question:
 
     @property
     def cases(self) -> tuple[Case, ...]:
-        """Every case the grader runs: the public ones first, then the hidden ones."""
+        """Every case the grader runs, the public ones first and then the hidden ones."""
         return self.public + self.hidden
 
     def is_public(self, index: int) -> bool:
@@ -225,7 +225,7 @@ class Question:
 
     @property
     def points(self) -> float:
-        """Total credit: the sum of the hidden cases' points."""
+        """Total credit, the sum of the hidden cases' points."""
         return float(sum(c.points for c in self.hidden))
 
 
