@@ -14,10 +14,12 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.error
 import urllib.request
@@ -102,9 +104,9 @@ def _private_env(home: Path) -> dict[str, str]:
     return env
 
 
-def _lab_command(prefix: list[str]) -> str:
+def _lab_command(prefix: list[str], folder: Path = BOOK_ROOT) -> str:
     """The command ``make lab`` runs, printed by ``make -n`` (as the user ``prefix`` switches to)."""
-    out = subprocess.run([*prefix, "make", "-n", "--no-print-directory", "lab"], cwd=BOOK_ROOT,
+    out = subprocess.run([*prefix, "make", "-n", "--no-print-directory", "lab"], cwd=folder,
                          capture_output=True, text=True, check=True).stdout
     return next(line for line in out.splitlines() if "jupyter lab" in line)
 
@@ -113,7 +115,15 @@ def test_make_lab_allows_root_and_only_root():
     root = os.geteuid() == 0
     assert ("--allow-root" in _lab_command([]).split()) == root
     if root:
-        assert "--allow-root" not in _lab_command(_NOBODY).split()
+        # The user nobody reads a copy of what make reads: the checkout (and pytest's tmp_path)
+        # may be private to root.
+        with tempfile.TemporaryDirectory(prefix="socrl-lab-") as tmp:
+            folder = Path(tmp)
+            for name in ("Makefile", "pyproject.toml", "constraints.txt", "_config.yml"):
+                shutil.copy(BOOK_ROOT / name, folder / name)
+            for path in (folder, *folder.iterdir()):
+                path.chmod(0o755 if path.is_dir() else 0o644)
+            assert "--allow-root" not in _lab_command(_NOBODY, folder).split()
 
 
 def test_make_lab_serves_a_kernel_that_imports_lib(tmp_path):
