@@ -62,6 +62,22 @@ def as_float_array(value, name: str, shape: tuple | None = None, last: int | Non
     return arr
 
 
+def as_linear_quadratic(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""Check the matrices of :math:`s_{t+1} = A s_t + B u_t` with cost :math:`s^\top Q s + u^\top R u`.
+
+    Returns ``A`` (n, n), ``B`` (n, m), ``Q`` (n, n) and ``R`` (m, m) as float arrays.
+    """
+    A = as_float_array(A, "A")
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A must be square, got shape {A.shape}")
+    n = A.shape[0]
+    B = as_float_array(B, "B")
+    if B.ndim != 2 or B.shape[0] != n:
+        raise ValueError(f"B must have shape ({n}, m), got shape {B.shape}")
+    m = B.shape[1]
+    return A, B, as_float_array(Q, "Q", shape=(n, n)), as_float_array(R, "R", shape=(m, m))
+
+
 def _real(value, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")

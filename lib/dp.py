@@ -32,7 +32,14 @@ from typing import overload
 
 import numpy as np
 
-from ._checks import as_float_array, as_kernel, check_discount, check_integer, check_positive
+from ._checks import (
+    as_float_array,
+    as_kernel,
+    as_linear_quadratic,
+    check_discount,
+    check_integer,
+    check_positive,
+)
 from .mdp import FiniteMDP
 
 __all__ = ["backward_recursion", "value_iteration", "lqr"]
@@ -225,16 +232,8 @@ def lqr(A, B, Q, R, n_stages: int, Q_final=None) -> tuple[np.ndarray, np.ndarray
     S : numpy.ndarray, shape (K + 1, n, n)
         :math:`S_0, \dots, S_K`.
     """
-    A = as_float_array(A, "A")
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A must be square, got shape {A.shape}")
-    n = A.shape[0]
-    B = as_float_array(B, "B")
-    if B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"B must have shape ({n}, m), got shape {B.shape}")
-    m = B.shape[1]
-    Q = as_float_array(Q, "Q", shape=(n, n))
-    R = as_float_array(R, "R", shape=(m, m))
+    A, B, Q, R = as_linear_quadratic(A, B, Q, R)
+    n, m = B.shape
     if np.any(np.linalg.eigvalsh((R + R.T) / 2) <= 0):
         raise ValueError("R must be positive definite")
     K = check_integer(n_stages, "n_stages", minimum=1)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_float_array
+from ._checks import as_float_array, as_linear_quadratic
 
 __all__ = ["linear_feedback_cost"]
 
@@ -51,16 +51,8 @@ def linear_feedback_cost(A, B, Q, R, gains, s0, W=None, Q_final=None) -> float:
     -------
     float
     """
-    A = as_float_array(A, "A")
-    if A.ndim != 2 or A.shape[0] != A.shape[1]:
-        raise ValueError(f"A must be square, got shape {A.shape}")
-    n = A.shape[0]
-    B = as_float_array(B, "B")
-    if B.ndim != 2 or B.shape[0] != n:
-        raise ValueError(f"B must have shape ({n}, m), got shape {B.shape}")
-    m = B.shape[1]
-    Q = as_float_array(Q, "Q", shape=(n, n))
-    R = as_float_array(R, "R", shape=(m, m))
+    A, B, Q, R = as_linear_quadratic(A, B, Q, R)
+    n, m = B.shape
     gains = as_float_array(gains, "gains")
     if gains.ndim != 3 or gains.shape[1:] != (m, n):
         raise ValueError(f"gains must have shape (K, {m}, {n}), got shape {gains.shape}")
