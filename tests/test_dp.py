@@ -24,6 +24,7 @@ import pytest
 from _enumerate import random_mdp
 
 from lib import FiniteMDP, backward_recursion, gridworld, lqr, value_iteration
+from lib.lq import open_loop_optimum
 
 # a two-state problem: action 0 stays, action 1 switches
 P2 = np.array([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [1.0, 0.0]]])
@@ -295,36 +296,21 @@ def test_lqr_scalar_matches_the_riccati_recursion_written_out():
     assert S[K, 0, 0] == qf
 
 
-def _open_loop_optimum(A, B, Q, R, Qf, K, s0):
-    """min over (u_0, …, u_{K−1}) of the cost, a linear least-squares problem in the stacked inputs."""
-    n, m = B.shape
-    # s_t = A^t s0 + Σ_{j<t} A^{t−1−j} B u_j  =  F_t s0 + G_t u
-    F = [np.linalg.matrix_power(A, t) for t in range(K + 1)]
-    G = [np.hstack([np.linalg.matrix_power(A, t - 1 - j) @ B if j < t else np.zeros((n, m)) for j in range(K)])
-         for t in range(K + 1)]
-    H = sum(G[t].T @ Q @ G[t] for t in range(K)) + G[K].T @ Qf @ G[K] + np.kron(np.eye(K), R)
-    f = sum(G[t].T @ Q @ F[t] @ s0 for t in range(K)) + G[K].T @ Qf @ F[K] @ s0
-    u = np.linalg.solve(H, -f)
-    states = [F[t] @ s0 + G[t] @ u for t in range(K + 1)]
-    cost = sum(x @ Q @ x for x in states[:K]) + u @ np.kron(np.eye(K), R) @ u + states[K] @ Qf @ states[K]
-    return u.reshape(K, m), cost
-
-
-@pytest.mark.parametrize("n", [1, 2])
-def test_lqr_cost_and_first_input_equal_the_open_loop_optimum(n):
+@pytest.mark.parametrize(("n", "m"), [(1, 1), (2, 1), (3, 2)])
+def test_lqr_cost_and_inputs_equal_the_open_loop_optimum(n, m):
+    """lib.lq.open_loop_optimum minimizes over the stacked inputs directly (tested in test_lq.py)."""
     rng = np.random.default_rng(4)
     A = np.eye(n) + 0.3 * rng.standard_normal((n, n))
-    B = rng.standard_normal((n, 1))
+    B = rng.standard_normal((n, m))
     M = rng.standard_normal((n, n))
     Q = M @ M.T + 0.1 * np.eye(n)
-    R = np.array([[0.5]])
+    R = 0.5 * np.eye(m)
     K = 5
     gains, S = lqr(A, B, Q, R, K)
     for _ in range(3):
         s0 = rng.standard_normal(n)
-        u, cost = _open_loop_optimum(A, B, Q, R, Q, K, s0)
+        u, cost = open_loop_optimum(A, B, Q, R, K, s0)
         assert s0 @ S[0] @ s0 == pytest.approx(cost, rel=1e-10)
-        np.testing.assert_allclose(-gains[0] @ s0, u[0], rtol=1e-9, atol=1e-12)
         s = s0
         for t in range(K):
             np.testing.assert_allclose(-gains[t] @ s, u[t], rtol=1e-8, atol=1e-10)
