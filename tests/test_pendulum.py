@@ -1,4 +1,4 @@
-"""Tests of :mod:`lib.pendulum` against hand-computed values and closed forms.
+"""Tests of :mod:`lib.pendulum` against hand-computed values, closed forms and Chapter 1's SymPy derivation.
 
 The Euler map of the lecture is
 
@@ -14,8 +14,10 @@ import math
 
 import numpy as np
 import pytest
+import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sympy import stats
 
 from lib import pendulum
 
@@ -113,9 +115,10 @@ def test_linearize_closed_form():
     np.testing.assert_allclose(B, [[0.0], [0.2]], atol=0)
 
 
+@pytest.mark.parametrize("delta", [0.01, 0.05, 0.3, 1.0])
 @pytest.mark.parametrize("k", range(-3, 4))
-def test_eigenvalues_at_equilibria(k):
-    delta, m, g = 0.05, 1.0, G
+def test_eigenvalues_at_equilibria(k, delta):
+    m, g = 1.0, G
     A, _ = pendulum.linearize((k * math.pi, 0.0), delta, m, g)
     lam = np.sort_complex(np.linalg.eigvals(A))
     r = delta * math.sqrt(m * g)
@@ -124,6 +127,73 @@ def test_eigenvalues_at_equilibria(k):
     else:  # hanging: 1 -/+ i delta sqrt(mg), modulus sqrt(1 + delta^2 m g) > 1
         np.testing.assert_allclose(lam, [1 - 1j * r, 1 + 1j * r], atol=1e-12)
         np.testing.assert_allclose(np.abs(lam), math.sqrt(1 + delta**2 * m * g), atol=1e-12)
+    assert np.abs(lam).max() > 1  # unstable for every step, upright and hanging
+
+
+# --- Chapter 1's SymPy derivation -------------------------------------------------------
+# The chapter derives F, the Euler map f = s + delta F, its Jacobians and the law of f(s) + w with
+# SymPy (here with the input u of the later chapters); lib must compute exactly these expressions.
+
+S1, S2, DELTA, M, GRAV, U = sp.symbols("s_1 s_2 delta m g u", real=True)
+SIGMA1, SIGMA2 = sp.symbols("sigma_1 sigma_2", positive=True)
+STATE = sp.Matrix([S1, S2])
+F_SYM = sp.Matrix([S2, M * GRAV * sp.sin(S1) + U])
+EULER_SYM = STATE + DELTA * F_SYM
+ARGS = (S1, S2, DELTA, M, GRAV, U)
+PARAMETERS = [(0.05, 1.0, G, 0.0), (1e-3, 1.0, G, 0.0), (0.3, 2.5, 4.0, -1.5), (1.0, 0.7, G, 3.0)]
+
+
+def lambdified(expr, args=ARGS):
+    """``expr``, an r x c SymPy matrix, as a numpy function returning shape (..., r, c) for a batch."""
+    fn = sp.lambdify(args, list(expr), "numpy")
+
+    def evaluate(*values):
+        entries = np.stack(np.broadcast_arrays(*(np.asarray(e, dtype=float) for e in fn(*values))), axis=-1)
+        return entries.reshape(*entries.shape[:-1], *expr.shape)
+
+    return evaluate
+
+
+def random_states(n=1000):
+    return np.random.default_rng(0).uniform(-10, 10, size=(n, 2))
+
+
+@pytest.mark.parametrize(("delta", "m", "g", "u"), PARAMETERS)
+def test_continuous_dynamics_is_the_sympy_right_hand_side(delta, m, g, u):
+    s = random_states()
+    exact = lambdified(F_SYM)(s[:, 0], s[:, 1], delta, m, g, u)[..., 0]
+    np.testing.assert_allclose(pendulum.continuous_dynamics(s, m, g, u), exact, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize(("delta", "m", "g", "u"), PARAMETERS)
+def test_euler_step_is_the_sympy_map_s_plus_delta_f(delta, m, g, u):
+    s = random_states()
+    exact = lambdified(EULER_SYM)(s[:, 0], s[:, 1], delta, m, g, u)[..., 0]
+    np.testing.assert_allclose(pendulum.euler_step(s, delta, m, g, u), exact, rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize(("delta", "m", "g", "u"), PARAMETERS)
+def test_linearize_is_the_sympy_jacobian(delta, m, g, u):
+    A_exact = lambdified(EULER_SYM.jacobian(STATE))
+    B_exact = lambdified(EULER_SYM.diff(U))
+    for s in random_states(20):
+        A, B = pendulum.linearize(s, delta, m, g)
+        np.testing.assert_allclose(A, A_exact(*s, delta, m, g, u), rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(B, B_exact(*s, delta, m, g, u), rtol=0, atol=0)
+
+
+def test_step_distribution_is_the_sympy_law_of_f_plus_w():
+    w = sp.Matrix([stats.Normal("w_1", 0, SIGMA1), stats.Normal("w_2", 0, SIGMA2)])
+    next_state = EULER_SYM + w
+    mean = sp.Matrix([stats.E(c) for c in next_state])
+    cov = sp.Matrix(2, 2, lambda i, j: stats.covariance(next_state[i], next_state[j]))
+    args = (*ARGS, SIGMA1, SIGMA2)
+    s, sigma = random_states(), (0.05, 0.2)
+    for delta, m, g, u in PARAMETERS:
+        mean_lib, cov_lib = pendulum.step_distribution(s, delta, sigma, m, g, u)
+        exact_mean = lambdified(mean, args)(s[:, 0], s[:, 1], delta, m, g, u, *sigma)[..., 0]
+        np.testing.assert_allclose(mean_lib, exact_mean, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(cov_lib, lambdified(cov, args)(0, 0, delta, m, g, u, *sigma), atol=1e-15)
 
 
 # --- properties -----------------------------------------------------------------------
