@@ -177,3 +177,18 @@ def test_toc_docnames_reads_parts_chapters_and_sections(tmp_path: Path):
     assert toc_source("c/two", tmp_path) == tmp_path / "c" / "two.md"
     with pytest.raises(FileNotFoundError, match="no source for 'c/one'"):
         toc_source("c/one", tmp_path)
+
+
+_RAW_ROLE = re.compile(r"\{(?:py:[a-z]+|doc|ref|numref|eq|cite(?::[a-z]+)?|prf:ref|math)\}")
+
+
+def test_no_page_shows_an_unprocessed_role(built_book):
+    """A mistyped role (``{py:func}{py:func}`x```) renders as its literal text: none may."""
+    offenders = {}
+    for page in built_pages(built_book.html):
+        html = (built_book.html / page).read_text(encoding="utf8")
+        text = re.sub(r"<pre\b.*?</pre>|<script\b.*?</script>|<[^>]+>", " ", html, flags=re.DOTALL)
+        found = sorted(set(_RAW_ROLE.findall(text)))
+        if found:
+            offenders[page] = found
+    assert not offenders, f"literal role markup in the rendered text: {offenders}"
