@@ -5,10 +5,8 @@ Finite horizon (the principle of optimality). With :math:`K` stages, a stage rew
 
 .. math::
 
-    V_t(s) = \operatorname*{opt}_{a \in A} \Big[ & r(s, a) \\
-        & + \gamma \sum_{s'} P(s' \mid s, a)\, V_{t+1}(s') \Big]
-
-for :math:`t = K-1, \dots, 0`,
+    V_t(s) = \operatorname*{opt}_{a \in A} \Big[ r(s, a) + \gamma \sum_{s'} P(s' \mid s, a)\, V_{t+1}(s') \Big],
+    \qquad t = K-1, \dots, 0,
 
 where opt is max for rewards and min for costs; the optimal policy at time
 :math:`t` is any :math:`\pi_t(s)` attaining it, so it may depend on :math:`t`.
@@ -205,8 +203,7 @@ def lqr(A, B, Q, R, n_stages: int, Q_final=None) -> tuple[np.ndarray, np.ndarray
 
     .. math::
 
-        L_t = (R + B^\top S_{t+1} B)^{-1} B^\top S_{t+1} A,
-
+        L_t = (R + B^\top S_{t+1} B)^{-1} B^\top S_{t+1} A, \qquad
         S_t = Q + A^\top S_{t+1} (A - B L_t),
 
     the optimal input is :math:`u_t = -L_t s_t` and the optimal cost from

@@ -5,16 +5,16 @@ The policy gradient theorem of the lecture reads
 .. math::
 
     \nabla_\theta J_H(\pi_\theta)
-    = \mathbb E_{\tau_H \sim p_\theta}\Big[ & \Big(\sum_{t=0}^{H} \gamma^t r(s_t, a_t)\Big) \\
-      & \times \Big(\sum_{t=0}^{H} \nabla_\theta \log \pi_\theta(a_t \mid s_t)\Big)\Big],
+    = \mathbb E_{\tau_H \sim p_\theta}\Big[\Big(\sum_{t=0}^{H} \gamma^t r(s_t, a_t)\Big)
+      \Big(\sum_{t=0}^{H} \nabla_\theta \log \pi_\theta(a_t \mid s_t)\Big)\Big],
 
 and REINFORCE replaces the expectation by the mean over :math:`N` sampled
 trajectories. Every estimator here has the form
 
 .. math::
 
-    \hat g = \frac1N \sum_{i=1}^{N} \sum_{t=0}^{H} & \big(\Psi^i_t - \gamma^t b_t(s^i_t)\big) \\
-             & \times \nabla_\theta \log \pi_\theta(a^i_t \mid s^i_t),
+    \hat g = \frac1N \sum_{i=1}^{N} \sum_{t=0}^{H} \big(\Psi^i_t - \gamma^t b_t(s^i_t)\big)\,
+             \nabla_\theta \log \pi_\theta(a^i_t \mid s^i_t),
 
 with :math:`\Psi^i_t = R(\tau^i)` (the lecture's total return) or the reward-to-go
 :math:`\Psi^i_t = G^i_t = \sum_{k=t}^{H} \gamma^k r(s^i_k, a^i_k)`, and a baseline
@@ -136,8 +136,8 @@ def reinforce_gradient(
 
     .. math::
 
-        \hat g = \frac1N \sum_{i=1}^{N} & \Big(\sum_{t=0}^{H} \gamma^t r^i_t\Big) \\
-                 & \times \Big(\sum_{t=0}^{H} \nabla_\theta \log \pi_\theta(a^i_t \mid s^i_t)\Big).
+        \hat g = \frac1N \sum_{i=1}^{N} \Big(\sum_{t=0}^{H} \gamma^t r^i_t\Big)
+                 \Big(\sum_{t=0}^{H} \nabla_\theta \log \pi_\theta(a^i_t \mid s^i_t)\Big).
 
     Parameters
     ----------
@@ -187,8 +187,8 @@ def exact_policy_gradient(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon:
 
     .. math::
 
-        \nabla_\theta J_H = \sum_{t=0}^{H} \gamma^t \sum_{s} & d_t(s) \\
-            & \times \sum_a Q_t(s, a)\, \nabla_\theta \pi_\theta(a \mid s),
+        \nabla_\theta J_H = \sum_{t=0}^{H} \gamma^t \sum_{s} d_t(s) \sum_a
+            Q_t(s, a)\, \nabla_\theta \pi_\theta(a \mid s),
 
     with the state marginals :math:`d_t` of :func:`lib.mdp.state_distributions` and
     the action values :math:`Q_t` of :func:`lib.mdp.policy_values`. The cost is

@@ -13,13 +13,7 @@ edge, 4 inside):
 * with probability :math:`p` the agent slips to one of its :math:`N` neighbours,
   each with probability :math:`p / N` (this may be the intended cell).
 
-So
-
-.. math::
-
-    P(s' \mid s, a) &= (1 - p)[s' = \text{move}(s, a)] \\
-    &\quad + \tfrac pN [s' \in \mathcal N(s)],
-
+So :math:`P(s' \mid s, a) = (1 - p)[s' = \text{move}(s, a)] + \tfrac pN [s' \in \mathcal N(s)]`,
 and :math:`p = 0` is the deterministic grid.
 
 Goal and rewards. The goal cell (the bottom-right corner by default) is absorbing:

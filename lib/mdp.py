@@ -477,9 +477,8 @@ def policy_values(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int) ->
 
     .. math::
 
-        Q_t(s, a) = r(s, a) + \gamma \textstyle\sum_{s'} P(s' \mid s, a) V_{t+1}(s'),
-
-        V_t(s) = \textstyle\sum_a \pi_\theta(a \mid s) Q_t(s, a),
+        Q_t(s, a) = r(s, a) + \gamma \sum_{s'} P(s' \mid s, a) V_{t+1}(s'), \qquad
+        V_t(s) = \sum_a \pi_\theta(a \mid s) Q_t(s, a),
 
     so that :math:`V_t(s) = \mathbb E[\sum_{k=t}^{H} \gamma^{k-t} r(s_k, a_k) \mid s_t = s]`.
 
@@ -513,9 +512,8 @@ def discounted_values(mdp: FiniteMDP, policy: TabularPolicy, theta) -> tuple[np.
 
     .. math::
 
-        V^\pi = (I - \gamma P_\pi)^{-1} r_\pi,
-
-        Q^\pi(s, a) = r(s, a) + \gamma \textstyle\sum_{s'} P(s' \mid s, a) V^\pi(s'),
+        V^\pi = (I - \gamma P_\pi)^{-1} r_\pi, \qquad
+        Q^\pi(s, a) = r(s, a) + \gamma \sum_{s'} P(s' \mid s, a) V^\pi(s'),
 
     with :math:`P_\pi(s, s') = \sum_a \pi_\theta(a \mid s) P(s' \mid s, a)` and
     :math:`r_\pi(s) = \sum_a \pi_\theta(a \mid s) r(s, a)`, so that

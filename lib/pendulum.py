@@ -17,8 +17,7 @@ with step :math:`\delta > 0` is the map :math:`s_{k+1} = f(s_k, u_k)`,
 
 .. math::
 
-    s_{1,k+1} = s_{1,k} + \delta s_{2,k},
-
+    s_{1,k+1} = s_{1,k} + \delta s_{2,k}, \qquad
     s_{2,k+1} = s_{2,k} + \delta\,(m g \sin s_{1,k} + u_k),
 
 and the noisy model adds independent :math:`w_i \sim \mathcal N(0, \sigma_i^2)`,
@@ -358,11 +357,8 @@ class PendulumBalanceEnv:
     State :math:`s = (\theta, \dot\theta)`, action :math:`u` (one number per pendulum),
     dynamics :func:`noisy_step` with input :math:`u`. The reward of a step is
 
-    .. math::
-
-        r(s, u) = 1 - \frac{s^\top Q s + R u^2}{c},
-
-        Q = \operatorname{diag}(1, q_v),\quad c = \theta_{\max}^2,
+    .. math:: r(s, u) = 1 - \frac{s^\top Q s + R u^2}{c}, \qquad
+              Q = \operatorname{diag}(1, q_v),\; c = \theta_{\max}^2,
 
     a bonus of 1 for staying up minus a quadratic cost, so a controller that keeps
     the pendulum upright also keeps the quadratic cost small. An episode terminates

@@ -308,8 +308,8 @@ class SoftmaxPolicy(_Tabular):
 
     :math:`\theta \in \mathbb R^{|S| \times |A|}` is unconstrained. The score is
 
-    .. math:: \frac{\partial}{\partial \theta_{s',a'}} & \log \pi_\theta(a \mid s) \\
-              & = [s' = s]\,\big([a' = a] - \pi_\theta(a' \mid s)\big).
+    .. math:: \frac{\partial}{\partial \theta_{s',a'}} \log \pi_\theta(a \mid s)
+              = [s' = s]\,\big([a' = a] - \pi_\theta(a' \mid s)\big).
 
     Parameters
     ----------
@@ -382,10 +382,8 @@ class NeuralSoftmaxPolicy:
 
     .. math::
 
-        \nabla_{W_2} = \delta h_s^\top,\quad \nabla_{b_2} = \delta,
-
-        \nabla_{b_1} = (W_2^\top \delta) \odot (1 - h_s^2),
-
+        \nabla_{W_2} = \delta h_s^\top,\quad \nabla_{b_2} = \delta,\quad
+        \nabla_{b_1} = (W_2^\top \delta) \odot (1 - h_s^2),\quad
         \nabla_{W_1} = \nabla_{b_1} x_s^\top .
 
     Parameters
@@ -568,11 +566,9 @@ class GaussianPolicy:
     .. math::
 
         \log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \textstyle\sum_i \ell_{\theta,i}(s)
+        - \tfrac m2 \log 2\pi,
 
-        \qquad - \tfrac m2 \log 2\pi,
-
-        \nabla_b = z \odot e^{-\ell_\theta(s)},\quad \nabla_W = \nabla_b\, s^\top,
-
+        \nabla_b = z \odot e^{-\ell_\theta(s)},\quad \nabla_W = \nabla_b\, s^\top,\quad
         \nabla_c = z \odot z - 1,\quad \nabla_L = \nabla_c\, s^\top .
 
     Parameters
@@ -663,13 +659,8 @@ class GaussianPolicy:
     def log_prob(self, theta, states, actions) -> np.ndarray:
         r"""The log-densities :math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(n,)``.
 
-        .. math::
-
-            \log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \textstyle\sum_i \ell_{\theta,i}(s)
-
-            \qquad - \tfrac m2 \log 2\pi
-
-        with :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell_\theta(s)}`.
+        :math:`\log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \sum_i \ell_{\theta,i}(s)
+        - \tfrac m2 \log 2\pi` with :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell_\theta(s)}`.
         """
         _, z, ell = self._z(theta, states, actions)
         log_det = ell.sum(axis=-1)
