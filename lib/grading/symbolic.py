@@ -340,6 +340,26 @@ def check_tree(tree, symbols) -> None:
 # --------------------------------------------------------------------------- building
 
 
+def _fold(root, leaf, combine):
+    """Fold a validated tree from its leaves up, without recursion (trees may be deep).
+
+    ``leaf(node)`` gives a leaf's value and ``combine(node, args)`` an inner node's,
+    from the values of its arguments in order.
+    """
+    done: dict[int, object] = {}
+    stack = [(root, False)]
+    while stack:
+        node, expanded = stack.pop()
+        if node["op"] in _LEAVES:
+            done[id(node)] = leaf(node)
+        elif not expanded:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node["args"])
+        else:
+            done[id(node)] = combine(node, [done[id(a)] for a in node["args"]])
+    return done[id(root)]
+
+
 def _sympy_leaf(node: dict, sym: dict, sympy):
     op = node["op"]
     if op == "Symbol":
@@ -356,25 +376,16 @@ def _build(root, sym: dict, sympy):
     """Post-order construction with the allowed constructors only."""
     ctor = {"Add": sympy.Add, "Mul": sympy.Mul, "Pow": sympy.Pow,
             **{f: getattr(sympy, f) for f in symtree.FUNCTIONS}}
-    done: dict[int, object] = {}
-    stack = [(root, False)]
-    while stack:
-        node, expanded = stack.pop()
-        op = node["op"]
-        if op in _LEAVES:
-            done[id(node)] = _sympy_leaf(node, sym, sympy)
-        elif not expanded:
-            stack.append((node, True))
-            stack.extend((a, False) for a in node["args"])
-        else:
-            args = [done[id(a)] for a in node["args"]]
-            if op == "Tuple":
-                done[id(node)] = tuple(args)
-            elif op == "Matrix":
-                done[id(node)] = sympy.ImmutableMatrix(node["shape"][0], node["shape"][1], args)
-            else:
-                done[id(node)] = ctor[op](*args)
-    return done[id(root)]
+
+    def combine(node, args):
+        if node["op"] == "Tuple":
+            return tuple(args)
+        if node["op"] == "Matrix":
+            return sympy.ImmutableMatrix(node["shape"][0], node["shape"][1], args)
+        return ctor[node["op"]](*args)
+
+    return _fold(root, lambda node: _sympy_leaf(node, sym, sympy), combine)
+
 
 
 def from_tree(tree, symbols):
@@ -423,30 +434,23 @@ def _evaluate(root, values: Mapping[str, np.ndarray], n: int) -> np.ndarray:
 
     ``values[name]`` has shape ``(n,)``. Overflow gives inf or nan, never an error.
     """
-    done: dict[int, np.ndarray] = {}
-    stack = [(root, False)]
-    while stack:
-        node, expanded = stack.pop()
+
+    def leaf(node):
+        if node["op"] == "Symbol":
+            return np.asarray(values[node["name"]], dtype=np.complex128)
+        return np.full(n, _leaf_number(node), dtype=np.complex128)
+
+    def combine(node, args):
         op = node["op"]
-        if op == "Symbol":
-            done[id(node)] = np.asarray(values[node["name"]], dtype=np.complex128)
-        elif op in _LEAVES:
-            done[id(node)] = np.full(n, _leaf_number(node), dtype=np.complex128)
-        elif not expanded:
-            stack.append((node, True))
-            stack.extend((a, False) for a in node["args"])
-        else:
-            args = [done[id(a)] for a in node["args"]]
-            if op == "Add":
-                out = np.sum(args, axis=0)
-            elif op == "Mul":
-                out = np.prod(args, axis=0)
-            elif op == "Pow":
-                out = np.power(args[0], args[1])
-            else:
-                out = _NP[op](args[0]).astype(np.complex128)
-            done[id(node)] = out
-    return done[id(root)]
+        if op == "Add":
+            return np.sum(args, axis=0)
+        if op == "Mul":
+            return np.prod(args, axis=0)
+        if op == "Pow":
+            return np.power(args[0], args[1])
+        return _NP[op](args[0]).astype(np.complex128)
+
+    return _fold(root, leaf, combine)
 
 
 def _evaluate_mp(root, point: Mapping[str, float], mp):
@@ -460,47 +464,42 @@ def _evaluate_mp(root, point: Mapping[str, float], mp):
             raise _NonFinite
         return z
 
-    done: dict[int, object] = {}
-    stack = [(root, False)]
-    while stack:
-        node, expanded = stack.pop()
+    def leaf(node):
         op = node["op"]
         if op == "Symbol":
-            done[id(node)] = mp.mpc(point[node["name"]])
-        elif op == "pi":
-            done[id(node)] = mp.mpc(mp.pi)
-        elif op == "E":
-            done[id(node)] = mp.mpc(mp.e)
-        elif op in _LEAVES:
-            q = _exact(node)
-            done[id(node)] = guard(mp.mpc(mp.mpf(q.numerator) / q.denominator))
-        elif not expanded:
-            stack.append((node, True))
-            stack.extend((a, False) for a in node["args"])
-        else:
-            args = [done[id(a)] for a in node["args"]]
-            if op == "Add":
-                out = mp.fsum(args)
-            elif op == "Mul":
-                out = mp.fprod(args)
-            elif op == "Pow":
-                base, exponent = args
-                if base == 0:
-                    if exponent.real <= 0:
-                        raise _NonFinite
-                    out = mp.mpc(0)
-                elif abs(exponent) * (abs(mp.log(abs(base))) + 4) > 25000:
+            return mp.mpc(point[node["name"]])
+        if op == "pi":
+            return mp.mpc(mp.pi)
+        if op == "E":
+            return mp.mpc(mp.e)
+        q = _exact(node)
+        return guard(mp.mpc(mp.mpf(q.numerator) / q.denominator))
+
+    def combine(node, args):
+        op = node["op"]
+        if op == "Add":
+            out = mp.fsum(args)
+        elif op == "Mul":
+            out = mp.fprod(args)
+        elif op == "Pow":
+            base, exponent = args
+            if base == 0:
+                if exponent.real <= 0:
                     raise _NonFinite
-                else:
-                    out = mp.power(base, exponent)
-            elif op == "log" and args[0] == 0:
-                raise _NonFinite
-            elif op == "tan" and abs(mp.cos(args[0])) < tiny:
+                out = mp.mpc(0)
+            elif abs(exponent) * (abs(mp.log(abs(base))) + 4) > 25000:
                 raise _NonFinite
             else:
-                out = funcs[op](args[0])
-            done[id(node)] = guard(mp.mpc(out))
-    return done[id(root)]
+                out = mp.power(base, exponent)
+        elif op == "log" and args[0] == 0:
+            raise _NonFinite
+        elif op == "tan" and abs(mp.cos(args[0])) < tiny:
+            raise _NonFinite
+        else:
+            out = funcs[op](args[0])
+        return guard(mp.mpc(out))
+
+    return _fold(root, leaf, combine)
 
 
 def _points(symbols: Mapping[str, Symbol], n: int, seed: int) -> dict[str, np.ndarray]:
