@@ -192,6 +192,22 @@ def _grad_prob_by_scores(policy: TabularPolicy, theta, weights) -> np.ndarray:
     return policy.weighted_grad_log_prob(theta, s, a, (pi * w)[s, a])
 
 
+class _Unconstrained:
+    """Policies that admit every finite parameter and compute the gradient of the probabilities from the scores."""
+
+    def project(self, theta) -> np.ndarray:
+        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
+        return _theta(theta, self.shape)
+
+    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
+        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
+
+        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
+        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
+        """
+        return _grad_prob_by_scores(self, theta, weights)
+
+
 @dataclass(frozen=True)
 class _Tabular:
     n_states: int
@@ -303,7 +319,7 @@ class DirectPolicy(_Tabular):
 
 
 @dataclass(frozen=True)
-class SoftmaxPolicy(_Tabular):
+class SoftmaxPolicy(_Unconstrained, _Tabular):
     r"""The tabular softmax :math:`\pi_\theta(a \mid s) = e^{\theta_{s,a}} / \sum_{a'} e^{\theta_{s,a'}}`.
 
     :math:`\theta \in \mathbb R^{|S| \times |A|}` is unconstrained. The score is
@@ -355,21 +371,9 @@ class SoftmaxPolicy(_Tabular):
         out[rows, s, a] += 1.0
         return out
 
-    def project(self, theta) -> np.ndarray:
-        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
-        return _theta(theta, self.shape)
-
-    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
-        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
-
-        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
-        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
-        """
-        return _grad_prob_by_scores(self, theta, weights)
-
 
 @dataclass(frozen=True, eq=False)
-class NeuralSoftmaxPolicy:
+class NeuralSoftmaxPolicy(_Unconstrained):
     r"""Neural softmax :math:`\pi_\theta(a \mid s) = e^{f_\theta(s,a)} / \sum_{a'} e^{f_\theta(s,a')}`.
 
     :math:`f_\theta(s, \cdot) = W_2 \tanh(W_1 x_s + b_1) + b_2`, a one-hidden-layer
@@ -467,18 +471,6 @@ class NeuralSoftmaxPolicy:
     def sampler(self, theta, states) -> Sampler:
         """``draw(states, rng)``: :meth:`sample` with the table :math:`\\pi_\\theta` computed once; unchecked."""
         return _table_sampler(self, theta, states)
-
-    def project(self, theta) -> np.ndarray:
-        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
-        return _theta(theta, self.shape)
-
-    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
-        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
-
-        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
-        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
-        """
-        return _grad_prob_by_scores(self, theta, weights)
 
     def _backward(self, theta, s: np.ndarray, a: np.ndarray):
         W2 = self.unpack(theta)[2]
