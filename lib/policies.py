@@ -192,6 +192,22 @@ def _grad_prob_by_scores(policy: TabularPolicy, theta, weights) -> np.ndarray:
     return policy.weighted_grad_log_prob(theta, s, a, (pi * w)[s, a])
 
 
+class _Unconstrained:
+    """Policies that admit every finite parameter and compute the gradient of the probabilities from the scores."""
+
+    def project(self, theta) -> np.ndarray:
+        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
+        return _theta(theta, self.shape)
+
+    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
+        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
+
+        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
+        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
+        """
+        return _grad_prob_by_scores(self, theta, weights)
+
+
 @dataclass(frozen=True)
 class _Tabular:
     n_states: int
@@ -303,13 +319,13 @@ class DirectPolicy(_Tabular):
 
 
 @dataclass(frozen=True)
-class SoftmaxPolicy(_Tabular):
+class SoftmaxPolicy(_Unconstrained, _Tabular):
     r"""The tabular softmax :math:`\pi_\theta(a \mid s) = e^{\theta_{s,a}} / \sum_{a'} e^{\theta_{s,a'}}`.
 
     :math:`\theta \in \mathbb R^{|S| \times |A|}` is unconstrained. The score is
 
-    .. math:: \frac{\partial}{\partial \theta_{s',a'}} & \log \pi_\theta(a \mid s) \\
-              & = [s' = s]\,\big([a' = a] - \pi_\theta(a' \mid s)\big).
+    .. math:: \frac{\partial}{\partial \theta_{s',a'}} \log \pi_\theta(a \mid s)
+              = [s' = s]\,\big([a' = a] - \pi_\theta(a' \mid s)\big).
 
     Parameters
     ----------
@@ -355,21 +371,9 @@ class SoftmaxPolicy(_Tabular):
         out[rows, s, a] += 1.0
         return out
 
-    def project(self, theta) -> np.ndarray:
-        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
-        return _theta(theta, self.shape)
-
-    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
-        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
-
-        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
-        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
-        """
-        return _grad_prob_by_scores(self, theta, weights)
-
 
 @dataclass(frozen=True, eq=False)
-class NeuralSoftmaxPolicy:
+class NeuralSoftmaxPolicy(_Unconstrained):
     r"""Neural softmax :math:`\pi_\theta(a \mid s) = e^{f_\theta(s,a)} / \sum_{a'} e^{f_\theta(s,a')}`.
 
     :math:`f_\theta(s, \cdot) = W_2 \tanh(W_1 x_s + b_1) + b_2`, a one-hidden-layer
@@ -382,10 +386,8 @@ class NeuralSoftmaxPolicy:
 
     .. math::
 
-        \nabla_{W_2} = \delta h_s^\top,\quad \nabla_{b_2} = \delta,
-
-        \nabla_{b_1} = (W_2^\top \delta) \odot (1 - h_s^2),
-
+        \nabla_{W_2} = \delta h_s^\top,\quad \nabla_{b_2} = \delta,\quad
+        \nabla_{b_1} = (W_2^\top \delta) \odot (1 - h_s^2),\quad
         \nabla_{W_1} = \nabla_{b_1} x_s^\top .
 
     Parameters
@@ -469,18 +471,6 @@ class NeuralSoftmaxPolicy:
     def sampler(self, theta, states) -> Sampler:
         """``draw(states, rng)``: :meth:`sample` with the table :math:`\\pi_\\theta` computed once; unchecked."""
         return _table_sampler(self, theta, states)
-
-    def project(self, theta) -> np.ndarray:
-        """The identity: every finite :math:`\\theta` of the right shape is admissible."""
-        return _theta(theta, self.shape)
-
-    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
-        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape :attr:`shape`, through the scores.
-
-        :math:`\nabla_\theta \pi_\theta = \pi_\theta \nabla_\theta \log \pi_\theta`, summed by
-        :meth:`weighted_grad_log_prob` with the weights :math:`w_{s,a} \pi_\theta(a \mid s)`.
-        """
-        return _grad_prob_by_scores(self, theta, weights)
 
     def _backward(self, theta, s: np.ndarray, a: np.ndarray):
         W2 = self.unpack(theta)[2]
@@ -568,11 +558,9 @@ class GaussianPolicy:
     .. math::
 
         \log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \textstyle\sum_i \ell_{\theta,i}(s)
+        - \tfrac m2 \log 2\pi,
 
-        \qquad - \tfrac m2 \log 2\pi,
-
-        \nabla_b = z \odot e^{-\ell_\theta(s)},\quad \nabla_W = \nabla_b\, s^\top,
-
+        \nabla_b = z \odot e^{-\ell_\theta(s)},\quad \nabla_W = \nabla_b\, s^\top,\quad
         \nabla_c = z \odot z - 1,\quad \nabla_L = \nabla_c\, s^\top .
 
     Parameters
@@ -663,13 +651,8 @@ class GaussianPolicy:
     def log_prob(self, theta, states, actions) -> np.ndarray:
         r"""The log-densities :math:`\log \pi_\theta(a_j \mid s_j)`, shape ``(n,)``.
 
-        .. math::
-
-            \log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \textstyle\sum_i \ell_{\theta,i}(s)
-
-            \qquad - \tfrac m2 \log 2\pi
-
-        with :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell_\theta(s)}`.
+        :math:`\log \pi_\theta(a \mid s) = -\tfrac12 \lVert z \rVert^2 - \sum_i \ell_{\theta,i}(s)
+        - \tfrac m2 \log 2\pi` with :math:`z = (a - \mu_\theta(s)) \odot e^{-\ell_\theta(s)}`.
         """
         _, z, ell = self._z(theta, states, actions)
         log_det = ell.sum(axis=-1)
