@@ -149,13 +149,14 @@ def check_distribution(p: np.ndarray, name: str, what: str | None = None, messag
     """
     if np.any(p < 0):
         raise ValueError(message or f"{name} must hold probabilities >= 0; found the value {p.min():.3g}")
-    worst = np.max(np.abs(p.sum(axis=-1) - 1), initial=0.0)
-    if worst > PROBABILITY_TOLERANCE:
+    sums = np.atleast_1d(p.sum(axis=-1)).ravel()
+    gaps = np.abs(sums - 1)
+    if gaps.size and gaps.max() > PROBABILITY_TOLERANCE:
         if message:
             raise ValueError(message)
         raise ValueError(
             f"{name} must hold probabilities: {what or name} must sum to 1 (within {PROBABILITY_TOLERANCE:g}); "
-            f"one sums to {1 + worst:.10g}"
+            f"one sums to {sums[gaps.argmax()]:.10g}"
         )
     return p
 

@@ -421,6 +421,16 @@ def test_finite_mdp_rejects_rows_not_summing_to_one():
         FiniteMDP(P, r, rho, 0.9)
 
 
+def test_a_row_that_does_not_sum_to_one_is_reported_with_its_own_sum():
+    P, r, rho = _valid()
+    short = P.copy()
+    short[2, 1] *= 0.9 / short[2, 1].sum()
+    with pytest.raises(ValueError, match=r"each row P\[s, a, :\] must sum to 1 .*; one sums to 0\.9$"):
+        FiniteMDP(short, r, rho, 0.9)
+    with pytest.raises(ValueError, match=r"rho must sum to 1 .*; one sums to 1\.25$"):
+        FiniteMDP(P, r, rho * 1.25, 0.9)
+
+
 def test_finite_mdp_rejects_negative_probabilities():
     P, r, rho = _valid()
     P[0, 1, 1] += P[0, 1, 0] + 0.1
