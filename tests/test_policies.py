@@ -183,6 +183,13 @@ def test_softmax_score_rows_sum_to_zero_and_have_mean_zero():
         np.testing.assert_allclose(scores.sum(axis=2), 0.0, atol=1e-15)
 
 
+def test_softmax_is_unchanged_by_a_constant_added_to_a_row():
+    policy = SoftmaxPolicy(2, 3)
+    theta = np.array([[0.0, math.log(2), math.log(3)], [5.0, 5.0, 5.0]])
+    np.testing.assert_allclose(policy.probs(theta), [[1 / 6, 2 / 6, 3 / 6], [1 / 3] * 3], rtol=1e-15)
+    np.testing.assert_allclose(policy.probs(theta + [[50.0], [-1000.0]]), policy.probs(theta), rtol=1e-13)
+
+
 def test_scores_of_an_empty_batch_have_shape_zero_by_theta():
     """A trajectory that starts in an absorbing state has no sampled steps: m = 0."""
     neural = NeuralSoftmaxPolicy(np.eye(S), A, hidden=3)
