@@ -1,4 +1,4 @@
-r"""Linear-quadratic problems solved without the Riccati recursion.
+r"""The exact cost of a linear feedback and the least-cost input sequence, both without the Riccati recursion.
 
 For :math:`s_{t+1} = A s_t + B u_t + w_t` with :math:`w_t \sim \mathcal N(0, W)` independent,
 and the feedback :math:`u_t = -L_t s_t`, the second moment
