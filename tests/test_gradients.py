@@ -270,6 +270,18 @@ def test_two_action_example_of_the_lecture():
     assert fd == pytest.approx(R1 - R2, rel=1e-9)
 
 
+@pytest.mark.parametrize("logits", [[0.0, 2.5, 0.0], [3.0, -1.0, 0.5], [10.0, 0.0, -4.0]])
+def test_softmax_bandit_gradient_is_pi_times_reward_minus_its_mean(logits):
+    """One state, H = 0: ∂J/∂θ_b = π(b) (R(b) − J), with π the softmax of θ and J = Σ_b π(b) R(b)."""
+    R = np.array([1.0, 0.8, 0.0])
+    mdp = FiniteMDP(np.ones((1, 3, 1)), r=[R], rho=[1.0], gamma=0.9)
+    weights = np.array([math.exp(x - max(logits)) for x in logits])
+    pi = weights / weights.sum()
+    closed_form = pi * (R - pi @ R)
+    grad = exact_policy_gradient(mdp, SoftmaxPolicy(1, 3), np.array([logits]), 0)
+    np.testing.assert_allclose(grad[0], closed_form, rtol=1e-12, atol=1e-15)
+
+
 # --- Monte Carlo behaviour ------------------------------------------------------------
 
 
