@@ -11,7 +11,8 @@ algorithms live only in this package. Its modules:
 * :mod:`lib.training`: the REINFORCE loop and rollouts of Gymnasium-style simulators;
 * :mod:`lib.dp`: backward recursion, value iteration, LQR;
 * :mod:`lib.policy_evaluation`: exact and sampled costs of fixed, time-varying policy tables;
-* :mod:`lib.lq`: linear-quadratic problems solved without the Riccati recursion: the optimal open-loop inputs and the exact expected cost of a linear feedback on a noisy linear system;
+* :mod:`lib.lq`: linear-quadratic problems without the Riccati recursion: the optimal open-loop
+  inputs, and the exact expected cost of a linear feedback on a noisy linear system;
 * :mod:`lib.pendulum_grid`: the noisy pendulum discretized on a grid, for dynamic programming;
 * :mod:`lib.evidence`: the chapters' checks: check/show, finite differences, chi-square and binomial tests;
 * :mod:`lib.plotting`: the book's figure style.
