@@ -1,7 +1,8 @@
 """Tests of :mod:`lib.gradients` against exact answers.
 
 * :func:`lib.exact_policy_gradient` against central finite differences of
-  :func:`lib.expected_return`.
+  :func:`lib.expected_return`, and on a softmax bandit against the closed form
+  π(b) (R(b) − J).
 * The REINFORCE estimators' exact expectations, Σ_τ p_θ(τ) ĝ(τ) over every trajectory
   of a small MDP (S = 3, A = 2, H = 2), against the exact gradient; and the known wrong
   variants, built here from the trajectories and the scores, against it too: they
