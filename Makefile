@@ -48,6 +48,7 @@ help:
 	@echo "make bench    measure performance into $(BUILD)/bench"
 	@echo "make lint     ruff on lib, tests, benchmarks and the notebooks; no volatile notebook metadata"
 	@echo "make strip    strip volatile metadata (execution timestamps) from the notebooks, keeping outputs"
+	@echo "make execute  re-execute notebooks in place as they are committed (NOTEBOOKS=... for some)"
 	@echo "make colab    write the first cell (installs the package on Colab only) for the configured repository"
 
 $(STAMP): pyproject.toml constraints.txt
@@ -124,13 +125,16 @@ lint: $(STAMP)
 strip: $(STAMP)
 	$(STRIP) $(NOTEBOOKS)
 
+execute: $(STAMP)
+	$(BIN)/python tools/execute.py $(NOTEBOOKS)
+
 colab: $(STAMP)
 	$(BIN)/python tools/colab.py "$(REPOSITORY_URL)" "$(REPOSITORY_BRANCH)" $(NOTEBOOKS)
 
 lab: $(LAB_STAMP)
 	$(BIN)/jupyter lab --notebook-dir=chapters $(LAB_ROOT) $(LAB_FLAGS)
 
-.PHONY: help install book unit test pdf lint strip colab lab constraints system-packages
+.PHONY: help install book unit test pdf lint strip execute colab lab constraints system-packages
 
 # The exercises: student version, grading a folder, Gradescope bundles (chapters/exercises/README.md).
 SUBMISSIONS ?= submissions

@@ -20,6 +20,7 @@ Not to be confused with ``lib.grading.check``, the students' feedback on exercis
 from __future__ import annotations
 
 import math
+import sys
 import textwrap
 from typing import NamedTuple
 
@@ -38,12 +39,16 @@ __all__ = [
     "binomial_acceptance",
 ]
 
-WIDTH = 78
-"""Printed claims are wrapped to this many characters; continuation lines are indented by 4."""
+WIDTH = 76
+"""Printed claims are wrapped to this many characters (what the book's output column shows at
+1280 px); continuation lines are indented by 4."""
 
 
 def check(condition, claim: str) -> None:
     """Raise ``AssertionError(claim)`` unless ``condition`` holds; otherwise print the claim.
+
+    The printed claim, wrapped at :data:`WIDTH`, is written in one piece, so that a
+    notebook kernel never splits it into two outputs.
 
     Parameters
     ----------
@@ -58,7 +63,7 @@ def check(condition, claim: str) -> None:
         raise TypeError(f"condition must be a bool, got {type(condition).__name__} (reduce arrays with all/any)")
     if not condition:
         raise AssertionError(claim)
-    print(textwrap.fill(f"check passed: {claim}", WIDTH, subsequent_indent="    "))
+    sys.stdout.write(textwrap.fill(f"check passed: {claim}", WIDTH, subsequent_indent="    ") + "\n")
 
 
 def show(*parts) -> None:

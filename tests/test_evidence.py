@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -17,6 +18,22 @@ def test_check_prints_the_claim_and_wraps_long_claims(capsys):
     assert lines[0] == "check passed: short claim"
     assert all(len(line) <= evidence.WIDTH for line in lines)
     assert lines[2].startswith("    word")
+
+
+def test_check_writes_its_wrapped_line_in_one_piece(monkeypatch):
+    writes = []
+
+    class Recorder:
+        def write(self, text):
+            writes.append(text)
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(sys, "stdout", Recorder())
+    evidence.check(True, "word " * 30)
+    assert len(writes) == 1
+    assert writes[0].endswith("\n") and writes[0].count("\n") == 3
 
 
 def test_check_raises_with_the_claim_when_the_condition_fails():
