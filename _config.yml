@@ -70,6 +70,8 @@ sphinx:
     # _ext/mathjax_local.py, which also turns on its line breaking of wide displays).
     mathjax_path: mathjax/tex-chtml.js
     nitpicky: true
+    # A print can reach the page as several stream outputs; show each stream as one block.
+    nb_merge_streams: true
     numfig: true
     math_numfig: true
     math_eqref_format: "({number})"

@@ -47,7 +47,7 @@ WIDTH = 76
 def check(condition, claim: str) -> None:
     """Raise ``AssertionError(claim)`` unless ``condition`` holds; otherwise print the claim.
 
-    The printed claim, wrapped at :data:`WIDTH`, is written in one piece, so that a
+    The printed claim, wrapped at ``WIDTH`` (76) characters, is written in one piece, so that a
     notebook kernel never splits it into two outputs.
 
     Parameters
