@@ -197,5 +197,6 @@ def test_no_page_shows_an_unprocessed_role(built_book):
 def test_no_page_shows_an_empty_output_block(built_book):
     """A print split across two stream messages must not leave an empty box (``nb_merge_streams``)."""
     empty = re.compile(r'<div class="output stream[^"]*"><div class="highlight"><pre><span></span>\s*</pre>')
-    offenders = [p for p in built_pages(built_book.html) if empty.search((built_book.html / p).read_text(encoding="utf8"))]
+    pages = built_pages(built_book.html)
+    offenders = [p for p in pages if empty.search((built_book.html / p).read_text(encoding="utf8"))]
     assert not offenders, f"pages with an empty output block: {offenders}"
