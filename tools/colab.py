@@ -22,14 +22,19 @@ import nbformat
 
 CELL_ID = "colab-install"
 TAGS = ["remove-cell"]
-TEMPLATE = '''# On Google Colab only: install the book's package, so that `import lib` works; elsewhere, nothing.
+# Within the 76 characters of the book's code column, as `make lint` checks every notebook cell.
+TEMPLATE = '''# On Google Colab only: install the book's package, so that `import lib`
+# works; elsewhere, nothing.
 import sys
 
 if "google.colab" in sys.modules:
     import subprocess
 
     package = "{requirement}"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", package], check=True)'''
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", package],
+        check=True,
+    )'''
 
 
 def requirement(url: str, branch: str) -> str:
