@@ -120,6 +120,7 @@ pdf: book system-packages
 
 lint: $(STAMP)
 	$(BIN)/ruff check lib tests benchmarks tools chapters
+	$(BIN)/ruff format --check chapters
 	@$(STRIP) --verify $(NOTEBOOKS) || { echo "make: notebooks carry volatile metadata; run make strip"; exit 1; }
 
 strip: $(STAMP)
