@@ -22,7 +22,7 @@ import nbformat
 
 CELL_ID = "colab-install"
 TAGS = ["remove-cell"]
-# Within the 76 characters of the book's code column, as `make lint` checks every notebook cell.
+# As `ruff format` writes it within the notebooks' line length (chapters/ruff.toml), which `make lint` checks.
 TEMPLATE = '''# On Google Colab only: install the book's package, so that `import lib`
 # works; elsewhere, nothing.
 import sys
@@ -30,7 +30,9 @@ import sys
 if "google.colab" in sys.modules:
     import subprocess
 
-    package = "{requirement}"
+    package = (
+        "{requirement}"
+    )
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", package],
         check=True,
