@@ -46,7 +46,7 @@ help:
 	@echo "make student  write the student version of the exercises to $(BUILD)/student"
 	@echo "make grade    grade SUBMISSIONS=... into $(BUILD)/grades"
 	@echo "make bench    measure performance into $(BUILD)/bench"
-	@echo "make lint     ruff on lib, tests, benchmarks and the notebooks; no volatile notebook metadata"
+	@echo "make lint     ruff (check, and format on the notebooks) over lib, tests, benchmarks, tools and the notebooks; no volatile notebook metadata"
 	@echo "make strip    strip volatile metadata (execution timestamps) from the notebooks, keeping outputs"
 	@echo "make execute  re-execute notebooks in place as they are committed (NOTEBOOKS=... for some)"
 	@echo "make colab    write the first cell (installs the package on Colab only) for the configured repository"

@@ -103,8 +103,8 @@ def _check_choice(question, obj) -> None:
         print(f"FAILED: {question.target} must be one of {list(question.options)}, "
               f"not {summarize(value, 80)}")
         return
-    print(f"{value!r} is one of the options; whether it is the right one is decided when "
-          "you hand in.")
+    print(f"{value!r} is one of the options; whether it is the right one is decided\n"
+          "when you hand in.")
 
 
 def check(qid: str, obj=None) -> None:
