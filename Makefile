@@ -26,6 +26,8 @@ REPOSITORY_URL := $(shell sed -n '/^repository:/,/^[^ ]/s/^  url: *//p' _config.
 REPOSITORY_BRANCH := $(shell sed -n '/^repository:/,/^[^ ]/s/^  branch: *//p' _config.yml)
 # make test prints the 25 slowest tests and the seconds of each group (tests/conftest.py), and
 # keeps that report in $(BUILD)/test-times.txt; TEST_FLAGS passes more pytest options.
+# TEST_WORKERS is how many pytest-xdist workers share the tests (tests/conftest.py groups them).
+TEST_WORKERS ?= 3
 TEST_FLAGS ?=
 # The fast inner loop: every test but the slow groups that tests/conftest.py marks.
 UNIT_MARKS := not (book or browser or grader or notebooks or lab or bench)
@@ -105,7 +107,7 @@ unit: $(STAMP)
 
 test: $(STAMP) $(LAB_STAMP) lint system-packages $(AXE) $(MATHJAX)
 	AXE_CORE_JS=$(AXE) $(BIN)/python -m pytest tests chapters --nbval --nbval-sanitize-with tests/nbval_sanitize.cfg \
-		--nbval-current-env -p no:cacheprovider --durations=25 $(TEST_FLAGS)
+		--nbval-current-env -p no:cacheprovider --durations=25 -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder $(TEST_FLAGS)
 
 # Re-pin every dependency from pyproject.toml into constraints.txt (after changing a dependency).
 constraints:

@@ -11,18 +11,30 @@ renders this session's outputs instead of executing every notebook again; the ca
 emptied first if ``lib``, the configuration or the dependencies changed
 (``tests/book_cache.py``). Every session ends with the seconds of each group of tests
 (:class:`TimeReport`), kept in ``_build/test-times.txt``.
+
+``make test`` spreads the tests over several pytest-xdist workers (``--dist loadgroup``).
+Each test file is one group, so a file's module fixtures still run once, and the nbval cells
+are one group, so one worker executes every notebook and starts the build (:class:`GroupMarks`).
+The other workers take the files that read the book first, and wait for that one build
+(:class:`SharedBuild`); what any worker adds to the ``book`` section reaches the session's report.
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import fcntl
+import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +53,12 @@ _SUMMARY = pytest.StashKey[list]()
 _BUILD = pytest.StashKey[dict]()
 _WANTS_BUILD = pytest.StashKey[bool]()
 _TO_CACHE = pytest.StashKey["NotebooksToCache"]()
+_PREPARED = pytest.StashKey[bool]()
+_HAS_CELLS = pytest.StashKey[bool]()
+#: The pytest-xdist group of the nbval cells: one worker executes every notebook.
+NOTEBOOK_GROUP = "notebooks"
+#: How long a test of the book waits for the strict build, in seconds.
+BUILD_TIMEOUT = 900.0
 
 #: The groups of the time report, each test counted once, in the first group it belongs to
 #: (a browser test also reads the book, a grader test may too).
@@ -79,6 +97,7 @@ def pytest_configure(config: pytest.Config) -> None:
     config.stash[_SUMMARY] = []
     config.pluginmanager.register(TimeReport(config), "socrl-time-report")
     config.pluginmanager.register(GroupMarks(), "socrl-group-marks")
+    config.pluginmanager.register(SharedBuild(config), "socrl-shared-build")
 
 
 def group_of(keywords) -> str:
@@ -131,6 +150,16 @@ class TimeReport:
         entry = self.times.setdefault(report.nodeid, {"seconds": 0.0, "group": group_of(report.keywords)})
         entry["seconds"] += report.duration
 
+    def pytest_sessionfinish(self, session: pytest.Session) -> None:
+        if hasattr(self.config, "workeroutput"):
+            self.config.workeroutput["socrl_summary"] = list(self.config.stash.get(_SUMMARY, []))
+
+    @pytest.hookimpl(optionalhook=True)
+    def pytest_testnodedown(self, node, error) -> None:
+        """Take the ``book`` lines of a pytest-xdist worker that has finished."""
+        lines = self.config.stash[_SUMMARY]
+        lines += [line for line in getattr(node, "workeroutput", {}).get("socrl_summary", []) if line not in lines]
+
     @pytest.hookimpl(trylast=True)
     def pytest_terminal_summary(self, terminalreporter, exitstatus: int) -> None:
         lines = self.config.stash.get(_SUMMARY, [])
@@ -159,8 +188,16 @@ def summary(pytestconfig: pytest.Config) -> list[str]:
     return pytestconfig.stash[_SUMMARY]
 
 
-def _start_build() -> dict:
+def prepare_cache(config: pytest.Config) -> None:
+    """Empty a stale execution cache (:func:`book_cache.prepare`) once, before it is first used."""
+    if not config.stash.get(_PREPARED, False):
+        book_cache.prepare(BOOK_ROOT)
+        config.stash[_PREPARED] = True
+
+
+def _start_build(config: pytest.Config) -> dict:
     """Start the strict build in the background; the other tests run while it works."""
+    prepare_cache(config)
     out = Path(tempfile.mkdtemp(prefix="socrl-book-"))
     command = [str(Path(sys.executable).with_name("jupyter-book")), "build", ".", "--path-output", str(out)]
     command += jupyter_book_flags()
@@ -180,6 +217,9 @@ class GroupMarks:
 
     Registered as a plugin of the session, not left as this conftest's own hook, which would
     see only the items below ``tests/`` and miss nbval's items under ``chapters/``.
+
+    Each test also gets its pytest-xdist group (``xdist_group``, used by ``--dist loadgroup``):
+    :data:`NOTEBOOK_GROUP` for an nbval cell, else its file.
     """
 
     @staticmethod
@@ -193,6 +233,7 @@ class GroupMarks:
             item.add_marker("grader")
         if "built_book" in getattr(item, "fixturenames", ()):
             item.add_marker("book")
+        item.add_marker(pytest.mark.xdist_group(NOTEBOOK_GROUP if item.path.suffix == ".ipynb" else name))
 
 
 def _is_notebook_cell(item: pytest.Item) -> bool:
@@ -244,6 +285,7 @@ class NotebooksToCache:
         outputs = self.outputs.pop(path, {})
         nb = None if notebook in self.slow else book_cache.executed_notebook(path, outputs)
         try:
+            prepare_cache(self.config)
             if nb is None:
                 book_cache.forget(BOOK_ROOT, path)
                 self.refused.append(notebook)
@@ -254,7 +296,8 @@ class NotebooksToCache:
             self.refused.append(f"{notebook} (cache not written: {error})")
         self.left.discard(path)
         if not self.left and _BUILD not in self.config.stash and self.config.stash.get(_WANTS_BUILD, False):
-            self.config.stash[_BUILD] = _start_build()
+            self.config.stash[_BUILD] = _start_build(self.config)
+            self.config.pluginmanager.get_plugin("socrl-shared-build").publish_when_done(self.summary())
 
     def summary(self) -> list[str]:
         lines = [f"execution cache: {len(self.stored)} notebooks executed by nbval handed to the book build"]
@@ -271,23 +314,34 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
     (at once in a session without nbval), so that it renders the outputs nbval produced and
     overlaps the unit and grader tests. It runs after ``-m`` and ``-k`` have deselected tests,
     so a session without book tests builds nothing.
+
+    With pytest-xdist the order is that of the work handed out (``--no-loadscope-reorder``):
+    the notebooks, then the files that read the book (their workers wait for the build while
+    the notebooks' worker and the others compute), then the grader's files, then the rest; a
+    worker starts the build only after the last nbval cell, or, in a session without nbval,
+    with the first test of the built book (:class:`SharedBuild`).
     """
     uses_book = {id(item) for item in items if "built_book" in getattr(item, "fixturenames", ())}
     cells = [item for item in items if _is_notebook_cell(item)]
+    config.stash[_HAS_CELLS] = bool(cells)
+    if hasattr(config, "workerinput"):
+        reads = {item.path for item in items if id(item) in uses_book}
+        items.sort(key=lambda i: (0 if _is_notebook_cell(i) else 1 if i.path in reads
+                                  else 2 if i.path.name.startswith("test_grading") else 3))
     if not uses_book and not cells:
         return
-    book_cache.prepare(BOOK_ROOT)
-    first, last = {id(i) for i in cells}, uses_book
-    items[:] = ([i for i in items if id(i) in first] + [i for i in items if id(i) not in first | last]
-                + [i for i in items if id(i) in last and id(i) not in first])
+    if not hasattr(config, "workerinput"):
+        first, last = {id(i) for i in cells}, uses_book
+        items[:] = ([i for i in items if id(i) in first] + [i for i in items if id(i) not in first | last]
+                    + [i for i in items if id(i) in last and id(i) not in first])
     config.stash[_WANTS_BUILD] = bool(uses_book)
     if cells:
         notebooks = {item.path.resolve() for item in cells}
         plugin = NotebooksToCache(config, notebooks, execution_timeout())
         config.pluginmanager.register(plugin, "socrl-notebooks-to-cache")
         config.stash[_TO_CACHE] = plugin
-    elif uses_book:
-        config.stash[_BUILD] = _start_build()
+    elif uses_book and not hasattr(config, "workerinput"):
+        config.stash[_BUILD] = _start_build(config)
 
 
 def execution_timeout() -> float:
@@ -303,24 +357,108 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         build["proc"].wait()
 
 
+def _wait_for(build: dict) -> dict:
+    """Wait for a started build; return what :func:`built_book` reports of it, as JSON data."""
+    try:
+        returncode = build["proc"].wait(timeout=BUILD_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        build["proc"].kill()
+        build["proc"].wait()
+        returncode = f"killed after {BUILD_TIMEOUT:.0f} s"
+    finally:
+        build["log_file"].close()
+    return {"out": str(build["out"]), "command": build["command"], "docnames": build["docnames"],
+            "seconds": time.perf_counter() - build["started"], "returncode": returncode}
+
+
+@contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    part = path.with_suffix(".part")
+    part.write_text(json.dumps(data), encoding="utf8")
+    part.replace(path)
+
+
+class SharedBuild:
+    """One strict build for a whole session, whichever pytest-xdist worker needs it.
+
+    The controller gives every worker one folder (``workerinput["socrl_shared"]``). The worker
+    that ran the notebooks starts the build and writes ``book.json`` there when it is done
+    (:meth:`publish_when_done`); a worker's :func:`built_book` waits for that file. In a session
+    without nbval, the first worker to need the book builds it, under a lock the others wait on.
+    Outside pytest-xdist, :func:`built_book` waits for its own session's build.
+    """
+
+    def __init__(self, config: pytest.Config) -> None:
+        self.config = config
+        self.folder: Path | None = None
+        shared = getattr(config, "workerinput", {}).get("socrl_shared")
+        self.record = Path(shared) / "book.json" if shared else None
+
+    @pytest.hookimpl(optionalhook=True)
+    def pytest_configure_node(self, node) -> None:
+        if self.folder is None:
+            self.folder = Path(tempfile.mkdtemp(prefix="socrl-tests-"))
+        node.workerinput["socrl_shared"] = str(self.folder)
+
+    def pytest_unconfigure(self, config: pytest.Config) -> None:
+        if self.folder is not None:
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+    def publish_when_done(self, cache_lines: list[str]) -> None:
+        """Write ``book.json`` once the build started on this worker ends (in a thread)."""
+        if self.record is None:
+            return
+        build = self.config.stash[_BUILD]
+        thread = threading.Thread(target=lambda: _write_json(self.record, {**_wait_for(build), "cache": cache_lines}),
+                                  daemon=True)
+        build["waiter"] = thread
+        thread.start()
+
+    def finished(self) -> dict:
+        """The finished build: wait for this session's, or for the one of the workers."""
+        config = self.config
+        if self.record is None:
+            build = config.stash.get(_BUILD, None) or _start_build(config)
+            config.stash[_BUILD] = build
+            to_cache = config.stash.get(_TO_CACHE, None)
+            return {**_wait_for(build), "cache": to_cache.summary() if to_cache else []}
+        if config.stash.get(_HAS_CELLS, False):
+            deadline = time.monotonic() + 2 * BUILD_TIMEOUT
+            while not self.record.exists():
+                if time.monotonic() > deadline:
+                    pytest.fail(f"no strict build finished within {2 * BUILD_TIMEOUT:.0f} s "
+                                "(it starts when the worker running the notebooks has run them all)",
+                                pytrace=False)
+                time.sleep(0.5)
+        else:
+            with _locked(self.record.with_suffix(".lock")):
+                if not self.record.exists():
+                    build = _start_build(config)
+                    config.stash[_BUILD] = build
+                    _write_json(self.record, {**_wait_for(build), "cache": []})
+        return json.loads(self.record.read_text(encoding="utf8"))
+
+
 @pytest.fixture(scope="session")
 def built_book(pytestconfig: pytest.Config, summary: list[str]) -> BuiltBook:
     """The book, built once for the session, strictly; fail with the build log on any problem."""
-    build = pytestconfig.stash.get(_BUILD, None) or _start_build()
-    pytestconfig.stash[_BUILD] = build
-    out, command, docnames, started = build["out"], build["command"], build["docnames"], build["started"]
-    try:
-        returncode = build["proc"].wait(timeout=900)
-    finally:
-        build["log_file"].close()
-    seconds = time.perf_counter() - started
+    done = pytestconfig.pluginmanager.get_plugin("socrl-shared-build").finished()
+    out, command, docnames = Path(done["out"]), done["command"], done["docnames"]
+    returncode, seconds = done["returncode"], done["seconds"]
     log = _ANSI.sub("", (out / "build.log").read_text(encoding="utf8"))
     html = out / "_build" / "html"
     problems = [line for line in log.splitlines() if _PROBLEM.search(line)]
     reports = sorted((html / "reports").rglob("*.log")) if (html / "reports").exists() else []
-    to_cache = pytestconfig.stash.get(_TO_CACHE, None)
-    if to_cache is not None:
-        summary += to_cache.summary()
+    summary += done["cache"]
     executed, cached = log.count("Executing notebook using"), log.count("Using cached notebook")
     summary.append(f"strict book build: done {seconds:.1f} s after it started, in the background (exit {returncode}); "
                    f"{executed} notebooks executed, {cached} from the execution cache")
