@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import datetime as dt
 import fcntl
+import hashlib
 import json
 import os
 import re
@@ -53,10 +54,7 @@ _SUMMARY = pytest.StashKey[list]()
 _BUILD = pytest.StashKey[dict]()
 _WANTS_BUILD = pytest.StashKey[bool]()
 _TO_CACHE = pytest.StashKey["NotebooksToCache"]()
-_PREPARED = pytest.StashKey[bool]()
 _HAS_CELLS = pytest.StashKey[bool]()
-#: The pytest-xdist group of the nbval cells: one worker executes every notebook.
-NOTEBOOK_GROUP = "notebooks"
 #: How long a test of the book waits for the strict build, in seconds.
 BUILD_TIMEOUT = 900.0
 
@@ -188,16 +186,11 @@ def summary(pytestconfig: pytest.Config) -> list[str]:
     return pytestconfig.stash[_SUMMARY]
 
 
-def prepare_cache(config: pytest.Config) -> None:
-    """Empty a stale execution cache (:func:`book_cache.prepare`) once, before it is first used."""
-    if not config.stash.get(_PREPARED, False):
-        book_cache.prepare(BOOK_ROOT)
-        config.stash[_PREPARED] = True
-
-
 def _start_build(config: pytest.Config) -> dict:
     """Start the strict build in the background; the other tests run while it works."""
-    prepare_cache(config)
+    shared = config.pluginmanager.get_plugin("socrl-shared-build")
+    with shared.cache_turn():
+        shared.prepare_cache()
     out = Path(tempfile.mkdtemp(prefix="socrl-book-"))
     command = [str(Path(sys.executable).with_name("jupyter-book")), "build", ".", "--path-output", str(out)]
     command += jupyter_book_flags()
@@ -219,7 +212,7 @@ class GroupMarks:
     see only the items below ``tests/`` and miss nbval's items under ``chapters/``.
 
     Each test also gets its pytest-xdist group (``xdist_group``, used by ``--dist loadgroup``):
-    :data:`NOTEBOOK_GROUP` for an nbval cell, else its file.
+    its file, so that a notebook's cells share one kernel and a file's fixtures run once.
     """
 
     @staticmethod
@@ -233,7 +226,7 @@ class GroupMarks:
             item.add_marker("grader")
         if "built_book" in getattr(item, "fixturenames", ()):
             item.add_marker("book")
-        item.add_marker(pytest.mark.xdist_group(NOTEBOOK_GROUP if item.path.suffix == ".ipynb" else name))
+        item.add_marker(pytest.mark.xdist_group(name))
 
 
 def _is_notebook_cell(item: pytest.Item) -> bool:
@@ -252,18 +245,20 @@ class NotebooksToCache:
     that notebook's outputs from an earlier run are removed from the cache too
     (:func:`book_cache.forget`), and the build executes it itself and reports what the
     book's own execution finds.
-    Once the last notebook is done the strict build starts, in the background.
+    Once the last notebook is done the strict build starts, in the background. With
+    pytest-xdist the notebooks are spread over the workers; they take turns at the cache,
+    and the worker that finishes the session's last notebook starts the build
+    (:class:`SharedBuild`).
     """
 
     def __init__(self, config: pytest.Config, notebooks: set[Path], timeout: float) -> None:
         self.config = config
-        self.left = set(notebooks)
+        self.notebooks = {str(path) for path in notebooks}
         self.timeout = timeout
         self.outputs: dict[Path, dict[int, list]] = {}
         self.slow: set[str] = set()
         self.seconds: dict[str, float] = defaultdict(float)
-        self.stored: list[str] = []
-        self.refused: list[str] = []
+        self.done: list[dict] = []
 
     def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
         notebook = report.nodeid.split("::")[0]
@@ -284,25 +279,30 @@ class NotebooksToCache:
     def _finish(self, path: Path, notebook: str) -> None:
         outputs = self.outputs.pop(path, {})
         nb = None if notebook in self.slow else book_cache.executed_notebook(path, outputs)
-        try:
-            prepare_cache(self.config)
-            if nb is None:
-                book_cache.forget(BOOK_ROOT, path)
-                self.refused.append(notebook)
-            else:
-                book_cache.store(BOOK_ROOT, path, nb, self.seconds[notebook])
-                self.stored.append(notebook)
-        except Exception as error:  # noqa: BLE001 - a cache that cannot be written costs time, not a result
-            self.refused.append(f"{notebook} (cache not written: {error})")
-        self.left.discard(path)
-        if not self.left and _BUILD not in self.config.stash and self.config.stash.get(_WANTS_BUILD, False):
+        shared = self.config.pluginmanager.get_plugin("socrl-shared-build")
+        with shared.cache_turn():
+            try:
+                shared.prepare_cache()
+                if nb is None:
+                    book_cache.forget(BOOK_ROOT, path)
+                    record = {"notebook": notebook, "stored": False, "note": notebook}
+                else:
+                    book_cache.store(BOOK_ROOT, path, nb, self.seconds[notebook])
+                    record = {"notebook": notebook, "stored": True, "note": notebook}
+            except Exception as error:  # noqa: BLE001 - a cache that cannot be written costs time, not a result
+                record = {"notebook": notebook, "stored": False, "note": f"{notebook} (cache not written: {error})"}
+            self.done = shared.notebook_done({**record, "path": str(path)}, self.done)
+        last = self.notebooks <= {r["path"] for r in self.done}
+        if last and _BUILD not in self.config.stash and self.config.stash.get(_WANTS_BUILD, False):
             self.config.stash[_BUILD] = _start_build(self.config)
-            self.config.pluginmanager.get_plugin("socrl-shared-build").publish_when_done(self.summary())
+            shared.publish_when_done(self.summary())
 
     def summary(self) -> list[str]:
-        lines = [f"execution cache: {len(self.stored)} notebooks executed by nbval handed to the book build"]
-        if self.refused:
-            lines.append(f"execution cache: not handed over (the build executes them): {', '.join(self.refused)}")
+        stored = [r["note"] for r in self.done if r["stored"]]
+        refused = [r["note"] for r in self.done if not r["stored"]]
+        lines = [f"execution cache: {len(stored)} notebooks executed by nbval handed to the book build"]
+        if refused:
+            lines.append(f"execution cache: not handed over (the build executes them): {', '.join(refused)}")
         return lines
 
 
@@ -390,8 +390,9 @@ def _write_json(path: Path, data: dict) -> None:
 class SharedBuild:
     """One strict build for a whole session, whichever pytest-xdist worker needs it.
 
-    The controller gives every worker one folder (``workerinput["socrl_shared"]``). The worker
-    that ran the notebooks starts the build and writes ``book.json`` there when it is done
+    The controller gives every worker one folder (``workerinput["socrl_shared"]``). There the
+    workers that run notebooks take turns at the execution cache and record each notebook they
+    finish; the one that finishes the last starts the build and writes ``book.json`` when it is done
     (:meth:`publish_when_done`); a worker's :func:`built_book` waits for that file. In a session
     without nbval, the first worker to need the book builds it, under a lock the others wait on.
     Outside pytest-xdist, :func:`built_book` waits for its own session's build.
@@ -401,7 +402,40 @@ class SharedBuild:
         self.config = config
         self.folder: Path | None = None
         shared = getattr(config, "workerinput", {}).get("socrl_shared")
-        self.record = Path(shared) / "book.json" if shared else None
+        self.shared = Path(shared) if shared else None
+        self.record = self.shared / "book.json" if self.shared else None
+        self.prepared = False
+
+    @contextmanager
+    def cache_turn(self) -> Iterator[None]:
+        """Hold the execution cache alone among the workers (outside pytest-xdist, at once)."""
+        if self.shared is None:
+            yield
+        else:
+            with _locked(self.shared / "cache.lock"):
+                yield
+
+    def prepare_cache(self) -> None:
+        """Empty a stale execution cache (:func:`book_cache.prepare`) once in the session, first.
+
+        Call it in :meth:`cache_turn`.
+        """
+        marker = self.shared / "cache-prepared" if self.shared else None
+        if not self.prepared and not (marker and marker.exists()):
+            book_cache.prepare(BOOK_ROOT)
+            if marker:
+                marker.touch()
+        self.prepared = True
+
+    def notebook_done(self, record: dict, done: list[dict]) -> list[dict]:
+        """Add a notebook's record to those done; return every worker's records (in :meth:`cache_turn`)."""
+        if self.shared is None:
+            return [*done, record]
+        folder = self.shared / "notebooks"
+        folder.mkdir(exist_ok=True)
+        name = hashlib.sha256(record["path"].encode()).hexdigest()[:16]
+        _write_json(folder / f"{name}.json", record)
+        return [json.loads(f.read_text(encoding="utf8")) for f in sorted(folder.glob("*.json"))]
 
     @pytest.hookimpl(optionalhook=True)
     def pytest_configure_node(self, node) -> None:
