@@ -212,7 +212,8 @@ class GroupMarks:
     see only the items below ``tests/`` and miss nbval's items under ``chapters/``.
 
     Each test also gets its pytest-xdist group (``xdist_group``, used by ``--dist loadgroup``):
-    its file, so that a notebook's cells share one kernel and a file's fixtures run once.
+    its file, so that a notebook's cells share one kernel and a file's fixtures run once; the
+    browser's files (``test_browser*.py``) are one group, as they judge the same page visits.
     """
 
     @staticmethod
@@ -226,7 +227,7 @@ class GroupMarks:
             item.add_marker("grader")
         if "built_book" in getattr(item, "fixturenames", ()):
             item.add_marker("book")
-        item.add_marker(pytest.mark.xdist_group(name))
+        item.add_marker(pytest.mark.xdist_group("browser" if name.startswith("test_browser") else name))
 
 
 def _is_notebook_cell(item: pytest.Item) -> bool:
