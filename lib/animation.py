@@ -4,9 +4,10 @@ Each function here takes data a chapter has computed (a trajectory, a table hist
 parameter grid) and returns a :class:`Player`: a matplotlib figure together with the
 function that draws its frame :math:`k`, for :math:`k = 0, \dots, n - 1`. A notebook shows
 a player by ending a cell with it. Its HTML is matplotlib's own player
-(``matplotlib.animation.Animation.to_jshtml``: the frames as PNG images and a small
-script), which runs in a static page opened from disk, with no kernel and no network.
-The HTML is then adjusted for the book:
+(``matplotlib.animation.HTMLWriter``, as ``Animation.to_jshtml`` writes it: the frames as
+PNG images and a small script), which runs in a static page opened from disk, with no
+kernel and no network. Each frame is grabbed as the figure's pixels and stored once, as a
+palette PNG. The HTML is then adjusted for the book:
 
 * the element ids are fixed (the player's ``name``) instead of random, so a notebook
   re-executes to the same output;
@@ -31,6 +32,8 @@ import base64
 import html as html_lib
 import io
 import re
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -214,8 +217,10 @@ class Player:
             self.figure, self.draw, frames=range(self.n_frames), interval=self.interval, repeat=False
         )
         settings = {"savefig.dpi": self.dpi, "animation.frame_format": "png", "savefig.bbox": "standard"}
-        with mpl.rc_context(settings):
-            raw = animation.to_jshtml(default_mode="once")
+        with mpl.rc_context(settings), tempfile.TemporaryDirectory() as folder:
+            path = Path(folder, "player.html")
+            animation.save(str(path), writer=_palette_writer(fps=1000 / self.interval))
+            raw = path.read_text(encoding="utf8")
         return self._adapt(raw)
 
     def _adapt(self, raw: str) -> str:
@@ -231,10 +236,9 @@ class Player:
             out = out.replace(f'<i class="{icon}"></i>', svg)
         if "fa fa-" in out or "https://" in out:
             raise RuntimeError("matplotlib's player refers to an icon or a resource this module does not replace")
-        frames = [_palette_png(data) for data in frame_data(out)]
+        frames = frame_data(out)
         if len(frames) != self.n_frames:
             raise RuntimeError(f"matplotlib's player holds {len(frames)} frames, expected {self.n_frames}")
-        out = _FRAME.sub(lambda m: f'frames[{m.group(1)}] = "data:image/png;base64,{frames[int(m.group(1))]}"', out)
         alt = html_lib.escape(self.alt, quote=True)
         width, height = (round(v * self.dpi) for v in self.figure.get_size_inches())
         out = out.replace(
@@ -288,21 +292,43 @@ def decode_frame(data: str) -> bytes:
     return base64.b64decode(data)
 
 
-def _palette_png(data: str, colours: int = PNG_COLOURS) -> str:
-    """A frame (base64 PNG) re-encoded with a palette of ``colours`` colours, without dithering.
+def _palette_png(rgba: bytes, size: tuple[int, int], colours: int = PNG_COLOURS) -> str:
+    """A frame, the RGBA pixels of the figure (``size`` = (width, height)), as a base64 palette PNG.
 
-    A figure of lines and flat colours holds fewer than 256 colours that matter; the palette
-    PNG of the same picture (within a few levels of 255 in each channel, by Pillow's
-    maximum-coverage quantizer) is about a third of matplotlib's RGBA PNG, and the same from
-    run to run.
+    The pixels are quantized to ``colours`` colours without dithering. A figure of lines and flat
+    colours holds fewer than 256 colours that matter; the palette PNG of the same picture (within
+    a few levels of 255 in each channel, by Pillow's maximum-coverage quantizer) is about a third
+    of matplotlib's RGBA PNG, and the same from run to run.
     """
     from PIL import Image
 
-    image = Image.open(io.BytesIO(decode_frame(data))).convert("RGB")
+    image = Image.frombuffer("RGBA", size, rgba, "raw", "RGBA", 0, 1).convert("RGB")
     image = image.quantize(colors=colours, method=Image.Quantize.MAXCOVERAGE, dither=Image.Dither.NONE)
     buffer = io.BytesIO()
     image.save(buffer, format="PNG", optimize=True)
     return base64.b64encode(buffer.getvalue()).decode("ascii")
+
+
+def _palette_writer(fps: float):
+    """Matplotlib's HTML writer with embedded frames, each grabbed as the figure's RGBA pixels and
+    stored as a palette PNG (:func:`_palette_png`), in one encoding.
+
+    Matplotlib's own writer saves each frame as an RGBA PNG; decoding that to quantize it would
+    encode and decode every frame once more for the same pixels.
+    """
+    from matplotlib.animation import HTMLWriter
+
+    class PaletteFrames(HTMLWriter):
+        def grab_frame(self, **savefig_kwargs):
+            buffer = io.BytesIO()
+            self.fig.savefig(buffer, format="rgba", dpi=self.dpi, **savefig_kwargs)
+            width, height = (int(v) for v in self.fig.get_size_inches() * self.dpi)
+            rgba = buffer.getvalue()
+            if len(rgba) != 4 * width * height:
+                raise RuntimeError(f"a frame of {len(rgba)} bytes is not {width} x {height} RGBA pixels")
+            self._saved_frames.append(_palette_png(rgba, (width, height)))
+
+    return PaletteFrames(fps=fps, embed_frames=True, default_mode="once")
 
 
 # ----------------------------------------------------------------------------- helpers
