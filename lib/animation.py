@@ -219,7 +219,7 @@ class Player:
         settings = {"savefig.dpi": self.dpi, "animation.frame_format": "png", "savefig.bbox": "standard"}
         with mpl.rc_context(settings), tempfile.TemporaryDirectory() as folder:
             path = Path(folder, "player.html")
-            animation.save(str(path), writer=_palette_writer(fps=1000 / self.interval))
+            animation.save(str(path), writer=_palette_writer(1000 / self.interval, self.artists))
             raw = path.read_text(encoding="utf8")
         return self._adapt(raw)
 
@@ -309,24 +309,205 @@ def _palette_png(rgba: bytes, size: tuple[int, int], colours: int = PNG_COLOURS)
     return base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
-def _palette_writer(fps: float):
-    """Matplotlib's HTML writer with embedded frames, each grabbed as the figure's RGBA pixels and
-    stored as a palette PNG (:func:`_palette_png`), in one encoding.
+def _savefig_rgba(figure: Any, dpi: float) -> bytes:
+    """The figure's pixels as ``savefig`` draws them, RGBA rows from the top."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="rgba", dpi=dpi)
+    return buffer.getvalue()
 
-    Matplotlib's own writer saves each frame as an RGBA PNG; decoding that to quantize it would
-    encode and decode every frame once more for the same pixels.
+
+def _flat_artists(value: Any) -> list:
+    """The matplotlib artists in ``value``, an artist or a dict, list or tuple of them (nested)."""
+    from matplotlib.artist import Artist
+
+    if isinstance(value, Artist):
+        return [value]
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, list | tuple):
+        return [a for item in value for a in _flat_artists(item)]
+    return []
+
+
+class _Layers:
+    r"""Each frame's pixels exactly as ``figure.savefig(format="rgba", dpi=dpi)`` draws them, drawing once
+    what no frame changes.
+
+    A figure is drawn element by element (its axes and other artists, in the stable order of their
+    zorder), and an axes draws its patch and then its children in the same order. In each element the
+    children before the first one that changes from frame to frame (an artist of ``changing``) are
+    its *background*, the others its *foreground*. The backgrounds of all elements are drawn once, in
+    the order of the figure, with every foreground left out; a frame copies that image and draws the
+    foregrounds in order. Each pixel then receives the same drawing operations in the same order as in
+    a full drawing, provided no foreground of an element reaches a background of an element drawn
+    after it: :meth:`frame` checks that (the boxes of the later backgrounds against the clip box, or
+    else the extent, of every foreground artist) and that the background still is what was drawn (no
+    background artist changed, no element was added or removed, no axes moved or changed its limits),
+    and draws the whole figure with ``savefig`` in any frame where one of these fails.
+    """
+
+    _PAD = 2.0  # pixels of antialiasing around a box
+
+    def __init__(self, figure: Any, changing: list, dpi: float):
+        from matplotlib.axes import Axes
+        from matplotlib.axis import Axis
+        from matplotlib.backends.backend_agg import RendererAgg
+
+        self.figure, self.dpi = figure, dpi
+        self.width, self.height = (int(v) for v in figure.get_size_inches() * dpi)
+        self.full_draws = 0
+        ids = {id(a) for a in changing}
+        self.elements = sorted((a for a in figure.get_children() if a is not figure.patch),
+                               key=lambda a: a.get_zorder())
+        self.fast = not getattr(figure, "subfigs", None)
+        self.foreground: list[list] = []
+        self.background: list[list] = []
+        for element in self.elements:
+            if isinstance(element, Axes):
+                children = self._axes_children(element)
+                first = next((i for i, a in enumerate(children) if id(a) in ids), len(children))
+                self.background.append(children[:first])
+                self.foreground.append(children[first:])
+            elif id(element) in ids:
+                self.background.append([])
+                self.foreground.append([element])
+            else:
+                self.background.append([element])
+                self.foreground.append([])
+        self.axes_state = self._axes_state()
+        self.children = self._children()
+        self.leaves = [a for part in self.background for top in part
+                       for a in ([top] if isinstance(top, Axis) else top.findobj())]
+        # Left out of the drawing, not made invisible: what depends on their visibility (the place of
+        # a title, say) stays as in a full drawing.
+        hidden = [a for part in self.foreground for a in part]
+        for artist in hidden:
+            artist.draw = _draw_nothing
+        try:
+            self.image = _savefig_rgba(figure, dpi)
+        finally:
+            for artist in hidden:
+                del artist.draw
+        # An empty text is never drawn, so it stays stale; it is unchanged while it stays empty.
+        from matplotlib.text import Text
+
+        self.blank = [a for a in self.leaves if a.stale]
+        self.leaves = [a for a in self.leaves if not a.stale]
+        self.fast = self.fast and all(isinstance(a, Text) and not a.get_text() for a in self.blank)
+        self.renderer = RendererAgg(self.width, self.height, dpi)
+        self.boxes = [self._background_box(element, part) for element, part in zip(self.elements, self.background,
+                                                                                    strict=True)]
+
+    @staticmethod
+    def _axes_children(axes: Any) -> list:
+        """An axes' children in the order ``Axes.draw`` draws them (the patch first, drawn in any case)."""
+        from operator import attrgetter
+
+        children = [a for a in axes.get_children() if a is not axes.patch]
+        if not (axes.axison and axes._frameon):
+            children = [a for a in children if a not in axes.spines.values()]
+        if not axes.axison:
+            children = [a for a in children if a not in axes._axis_map.values()]
+        return sorted(children, key=attrgetter("zorder"))
+
+    def _axes_state(self) -> list:
+        from matplotlib.axes import Axes
+
+        return [(tuple(e.viewLim.bounds), tuple(e.bbox.bounds), e.get_axes_locator(), e._rasterization_zorder)
+                for e in self.elements if isinstance(e, Axes)]
+
+    def _children(self) -> list:
+        return [[id(a) for a in e.get_children()] for e in [self.figure, *self.elements]]
+
+    def _background_box(self, element: Any, part: list):
+        from matplotlib.transforms import Bbox
+
+        if not part:
+            return None
+        from matplotlib.axes import Axes
+
+        with _dpi(self.figure, self.dpi):
+            boxes = [a.get_tightbbox(self.renderer) for a in [element, *part]]
+            if isinstance(element, Axes):
+                boxes.append(element.bbox)
+        boxes = [b for b in boxes if b is not None and np.all(np.isfinite(b.extents)) and b.width >= 0]
+        return Bbox.union(boxes).padded(self._PAD) if boxes else None
+
+    def _reaches_later_background(self, i: int, artist: Any) -> bool:
+        later = [b for b in self.boxes[i + 1:] if b is not None]
+        if not later:
+            return False
+        clip = artist.get_clip_box() if artist.get_clip_on() else None
+        box = clip if clip is not None else artist.get_window_extent(self.renderer)
+        box = box.padded(self._PAD)
+        return any(box.x0 < b.x1 and b.x0 < box.x1 and box.y0 < b.y1 and b.y0 < box.y1 for b in later)
+
+    def _background_holds(self) -> bool:
+        return (self.fast and self._children() == self.children and self._axes_state() == self.axes_state
+                and not any(a.stale for a in self.leaves) and not any(a.get_text() for a in self.blank))
+
+    def frame(self) -> bytes:
+        """The pixels of the frame the figure now shows, RGBA rows from the top."""
+        if self._background_holds():
+            pixels = np.asarray(self.renderer.buffer_rgba())
+            pixels.reshape(-1)[:] = np.frombuffer(self.image, np.uint8)
+            with _dpi(self.figure, self.dpi):
+                exact = True
+                for i, part in enumerate(self.foreground):
+                    for artist in part:
+                        if self._reaches_later_background(i, artist):
+                            exact = False
+                            break
+                    if not exact:
+                        break
+                if exact:
+                    for part in self.foreground:
+                        for artist in part:
+                            artist.draw(self.renderer)
+                    return pixels.tobytes()
+        self.full_draws += 1
+        return _savefig_rgba(self.figure, self.dpi)
+
+
+def _draw_nothing(renderer: Any) -> None:
+    """An artist's ``draw`` while the background is drawn without it."""
+
+
+class _dpi:
+    """Context in which ``figure.dpi`` is ``dpi``, as ``savefig`` sets it while it draws."""
+
+    def __init__(self, figure: Any, dpi: float):
+        self.figure, self.dpi = figure, dpi
+
+    def __enter__(self):
+        self.old = self.figure.dpi
+        self.figure.dpi = self.dpi
+
+    def __exit__(self, *exc):
+        self.figure.dpi = self.old
+
+
+def _palette_writer(fps: float, artists: Any):
+    """Matplotlib's HTML writer with embedded frames, each drawn by :class:`_Layers` (the artists that
+    change being ``artists``) and stored as a palette PNG (:func:`_palette_png`), in one encoding.
+
+    Matplotlib's own writer saves each frame with ``savefig`` as an RGBA PNG: it draws the whole
+    figure, and decoding the PNG to quantize it would encode and decode every frame once more for
+    the same pixels.
     """
     from matplotlib.animation import HTMLWriter
 
     class PaletteFrames(HTMLWriter):
+        layers: _Layers | None = None
+
         def grab_frame(self, **savefig_kwargs):
-            buffer = io.BytesIO()
-            self.fig.savefig(buffer, format="rgba", dpi=self.dpi, **savefig_kwargs)
-            width, height = (int(v) for v in self.fig.get_size_inches() * self.dpi)
-            rgba = buffer.getvalue()
-            if len(rgba) != 4 * width * height:
-                raise RuntimeError(f"a frame of {len(rgba)} bytes is not {width} x {height} RGBA pixels")
-            self._saved_frames.append(_palette_png(rgba, (width, height)))
+            if self.layers is None:
+                self.layers = _Layers(self.fig, _flat_artists(artists), self.dpi)
+            rgba = self.layers.frame()
+            size = (self.layers.width, self.layers.height)
+            if len(rgba) != 4 * size[0] * size[1]:
+                raise RuntimeError(f"a frame of {len(rgba)} bytes is not {size[0]} x {size[1]} RGBA pixels")
+            self._saved_frames.append(_palette_png(rgba, size))
 
     return PaletteFrames(fps=fps, embed_frames=True, default_mode="once")
 

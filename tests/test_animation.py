@@ -356,3 +356,146 @@ def test_the_caption_holds_no_tex_the_page_would_show_raw():
     caption = re.search(r"<figcaption>(.*?)</figcaption>", player.to_html(), re.S).group(1)
     assert "$" not in caption and "\\" not in caption
     assert animation.plain_text(r"$V^{\pi_\theta}_0(s)$") == "Vπθ0(s)"
+
+
+# ----------------------------------------------------------------------------- frames drawn in layers
+
+
+def _pendulum():
+    return small_pendulum(name="pend", frames=5)[0]
+
+
+def _backward_recursion():
+    walk = lib.gridworld(p=0.2, size=2)
+    V, policy = lib.backward_recursion(walk.P, -walk.r, 4, terminal=np.arange(4.0), minimize=True)
+    return animation.backward_recursion_player(V, policy, action_names=list(grid.ACTIONS), name="dp", caption="c",
+                                               alt="a")
+
+
+def _gridworld_episodes():
+    return animation.gridworld_episodes_player(_episodes(), name="episodes", caption="c", alt="a")
+
+
+def _policy_slider():
+    gauss = lib.GaussianPolicy(2, 1)
+    a = np.linspace(-2, 2, 41)
+    thetas = [gauss.pack(W=[[-2.0, -0.5]], b=[0.3], log_std=[np.log(sd)]) for sd in (0.2, 0.5, 1.0)]
+    density = np.array([np.exp(gauss.log_prob(th, np.zeros((a.size, 2)), a[:, None])) for th in thetas])
+    scores = np.array([gauss.grad_log_prob(th, np.zeros((a.size, 2)), a[:, None]) for th in thetas])
+    return animation.policy_slider_player(np.array([0.2, 0.5, 1.0]), a, density,
+                                          {"mean": scores[:, :, 2], "log spread": scores[:, :, 3]},
+                                          name="spread", caption="c", alt="a")
+
+
+def _estimator_law():
+    theta = np.linspace(0.1, 0.9, 4)
+    law = (np.column_stack([2 / theta, 1 / (1 - theta)]), np.column_stack([theta, 1 - theta]))
+    return animation.estimator_law_player(theta, {"plain": law}, np.full(theta.size, 3.0), name="law", caption="c",
+                                          alt="a")
+
+
+def _reinforce_grid():
+    softmax = lib.SoftmaxPolicy(16, 4)
+    rng = np.random.default_rng(0)
+    thetas = [softmax.init(rng, scale=s) for s in (0.0, 1.0, 3.0)]
+    values = np.array([lib.policy_values(lib.gridworld(0.2), softmax, th, 10)[0][0] for th in thetas])
+    return animation.reinforce_grid_player([0, 4, 10], np.array([softmax.probs(t) for t in thetas]), values,
+                                           np.linspace(0.1, 0.5, 11), optimum=0.55, name="rf", caption="c", alt="a")
+
+
+PLAYERS = {
+    "pendulum": _pendulum,
+    "backward recursion": _backward_recursion,
+    "gridworld episodes": _gridworld_episodes,
+    "policy slider": _policy_slider,
+    "estimator law": _estimator_law,
+    "reinforce grid": _reinforce_grid,
+}
+
+
+def _full_drawings(player) -> list[bytes]:
+    """Every frame's pixels as ``savefig`` draws the whole figure (the reference the layers must match)."""
+    import matplotlib
+
+    frames = []
+    with matplotlib.rc_context({"savefig.dpi": player.dpi, "savefig.bbox": "standard"}):
+        for k in range(player.n_frames):
+            player.draw(k)
+            frames.append(animation._savefig_rgba(player.figure, player.dpi))
+    return frames
+
+
+@pytest.mark.parametrize("kind", list(PLAYERS))
+def test_each_frame_drawn_in_layers_is_the_whole_figure_drawn_pixel_for_pixel(kind):
+    """The layered frames are drawn in one pass as the player's HTML draws them (no full drawing in
+    between that could leave its state behind), then compared with full drawings, byte for byte."""
+    player = PLAYERS[kind]()
+    player.draw(0)
+    layers = animation._Layers(player.figure, animation._flat_artists(player.artists), player.dpi)
+    layered = []
+    for k in range(player.n_frames):
+        player.draw(k)
+        layered.append(layers.frame())
+    assert layers.full_draws == 0, "the layers fell back to full drawings, so this test would check nothing"
+    assert any(part for part in layers.background), "nothing was drawn once"
+    full = _full_drawings(player)
+    for k in range(player.n_frames):
+        assert layered[k] == full[k], f"frame {k} differs from the whole figure drawn"
+    assert len(set(full)) == player.n_frames, "two frames look alike: the comparison could not tell them apart"
+
+
+@pytest.mark.parametrize("kind", ["pendulum", "reinforce grid"])
+def test_the_players_html_holds_each_frame_of_the_whole_figure_drawn(kind, monkeypatch):
+    """Through the player's HTML: every frame is the palette PNG of the full drawing, and the figure was drawn
+    whole only once (the background)."""
+    player = PLAYERS[kind]()
+    drawn = []
+    whole = animation._savefig_rgba
+    monkeypatch.setattr(animation, "_savefig_rgba", lambda *args: drawn.append(1) or whole(*args))
+    frames = animation.frame_data(player.to_html())
+    assert len(drawn) == 1
+    size = tuple(int(v) for v in player.figure.get_size_inches() * player.dpi)
+    assert frames == [animation._palette_png(rgba, size) for rgba in _full_drawings(player)]
+
+
+def _two_axes_player(draw_more):
+    """Two axes side by side; frame k moves a dot in the left one, and ``draw_more(k, parts)`` changes more."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(4.0, 2.0), layout="constrained")
+    left, right = figure.subplots(1, 2)
+    (dot,) = left.plot([0.0], [0.0], "o")
+    left.set(xlim=(-1, 3), ylim=(-1, 1))
+    right.set(xlim=(-1, 3), ylim=(-1, 1))
+    note = right.text(0.0, 0.0, "still")
+    label = left.text(0.0, 0.5, "", clip_on=False)
+    parts = {"note": note, "label": label, "left": left, "right": right}
+
+    def draw(k):
+        dot.set_data([k], [0.0])
+        draw_more(k, parts)
+
+    return animation.Player("two", figure, draw, 3, {"dot": dot, "label": label}, alt="a", caption="c",
+                            frame_labels=["0", "1", "2"])
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        pytest.param(lambda k, p: p["note"].set_text(f"frame {k}"), id="an artist not among the changing ones"),
+        pytest.param(lambda k, p: p["right"].set_ylim(-1 - k, 1), id="the limits of an axes"),
+        pytest.param(lambda k, p: p["label"].set_text("a long label reaching the right axes " * k),
+                     id="a foreground that reaches a later axes"),
+        pytest.param(lambda k, p: p["right"].plot([k], [0.0]), id="an artist added"),
+    ],
+)
+def test_a_frame_whose_background_would_not_hold_is_drawn_whole(change):
+    player = _two_axes_player(change)
+    player.draw(0)
+    layers = animation._Layers(player.figure, animation._flat_artists(player.artists), player.dpi)
+    layered = []
+    for k in range(player.n_frames):
+        player.draw(k)
+        layered.append(layers.frame())
+    assert layers.full_draws >= 1
+    assert layered == _full_drawings(_two_axes_player(change))
