@@ -41,8 +41,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import as_float_array, check_discount
-from .mdp import FiniteMDP, Trajectories, discounted_values, discounted_visits, policy_values, state_distributions
+from ._checks import as_float_array, check_discount, check_integer
+from .mdp import (
+    FiniteMDP,
+    Trajectories,
+    _discounted,
+    _discounted_values,
+    _discounted_visits,
+    _policy_kernel,
+    _policy_values,
+    _state_distributions,
+)
 from .policies import Policy, TabularPolicy
 
 __all__ = [
@@ -230,11 +239,14 @@ def exact_policy_gradient(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon:
     -------
     numpy.ndarray, shape ``policy.shape``
     """
+    pi, P_pi = _policy_kernel(mdp, policy, theta)
     if horizon is None:
-        M = discounted_visits(mdp, policy, theta)[:, None] * discounted_values(mdp, policy, theta)[1]
+        _discounted(mdp)
+        M = _discounted_visits(mdp, P_pi)[:, None] * _discounted_values(mdp, pi, P_pi)[1]
     else:
-        d = state_distributions(mdp, policy, theta, horizon)
-        _, Q = policy_values(mdp, policy, theta, horizon)
+        horizon = check_integer(horizon, "horizon", minimum=0)
+        d = _state_distributions(mdp, P_pi, horizon)
+        _, Q = _policy_values(mdp, pi, horizon)
         discount = mdp.gamma ** np.arange(horizon + 1)
         M = np.einsum("t,ts,tsa->sa", discount, d, Q)
     return policy.weighted_grad_prob(theta, M)

@@ -463,6 +463,10 @@ def state_distributions(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: i
     """
     horizon = _check_horizon(horizon)
     _, P_pi = _policy_kernel(mdp, policy, theta)
+    return _state_distributions(mdp, P_pi, horizon)
+
+
+def _state_distributions(mdp: FiniteMDP, P_pi: np.ndarray, horizon: int) -> np.ndarray:
     d = np.empty((horizon + 1, mdp.n_states))
     d[0] = mdp.rho
     for t in range(horizon):
@@ -490,12 +494,16 @@ def policy_values(mdp: FiniteMDP, policy: TabularPolicy, theta, horizon: int) ->
         :math:`Q_0, \dots, Q_H`.
     """
     horizon = _check_horizon(horizon)
-    pi = _policy_table(mdp, policy, theta)
+    return _policy_values(mdp, _policy_table(mdp, policy, theta), horizon)
+
+
+def _policy_values(mdp: FiniteMDP, pi: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     V = np.zeros((horizon + 2, mdp.n_states))
     Q = np.empty((horizon + 1, mdp.n_states, mdp.n_actions))
+    discounted_P = mdp.gamma * mdp.P
     for t in range(horizon, -1, -1):
-        Q[t] = mdp.r + mdp.gamma * mdp.P @ V[t + 1]
-        V[t] = np.sum(pi * Q[t], axis=1)
+        np.add(mdp.r, discounted_P @ V[t + 1], out=Q[t])
+        np.multiply(pi, Q[t]).sum(axis=1, out=V[t])
     return V, Q
 
 
@@ -530,7 +538,10 @@ def discounted_values(mdp: FiniteMDP, policy: TabularPolicy, theta) -> tuple[np.
         If ``mdp.gamma`` is 1: the sum need not converge.
     """
     _discounted(mdp)
-    pi, P_pi = _policy_kernel(mdp, policy, theta)
+    return _discounted_values(mdp, *_policy_kernel(mdp, policy, theta))
+
+
+def _discounted_values(mdp: FiniteMDP, pi: np.ndarray, P_pi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     V = np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi, np.sum(pi * mdp.r, axis=1))
     return V, mdp.r + mdp.gamma * mdp.P @ V
 
@@ -547,6 +558,10 @@ def discounted_visits(mdp: FiniteMDP, policy: TabularPolicy, theta) -> np.ndarra
     """
     _discounted(mdp)
     _, P_pi = _policy_kernel(mdp, policy, theta)
+    return _discounted_visits(mdp, P_pi)
+
+
+def _discounted_visits(mdp: FiniteMDP, P_pi: np.ndarray) -> np.ndarray:
     return np.linalg.solve(np.eye(mdp.n_states) - mdp.gamma * P_pi.T, mdp.rho)
 
 

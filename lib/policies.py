@@ -361,6 +361,19 @@ class SoftmaxPolicy(_Unconstrained, _Tabular):
         G = np.bincount(s * self.n_actions + a, weights=w, minlength=pi.size).reshape(self.shape)
         return G - G.sum(axis=1, keepdims=True) * pi
 
+    def weighted_grad_prob(self, theta, weights) -> np.ndarray:
+        r""":math:`\sum_{s,a} w_{s,a} \nabla_\theta \pi_\theta(a \mid s)`, shape ``(S, A)``.
+
+        It is :math:`G - \operatorname{diag}(G \mathbf 1)\,\pi_\theta` with :math:`G = \pi_\theta \odot w`
+        (0 where :math:`\pi_\theta(a \mid s)` underflows to 0): the weighted score sum of
+        :meth:`weighted_grad_log_prob` with the weight :math:`w_{s,a} \pi_\theta(a \mid s)` on each pair,
+        without listing the pairs.
+        """
+        pi = self.probs(theta)
+        w = as_float_array(weights, "weights", shape=pi.shape)
+        G = np.where(pi > 0, pi * w, 0.0) + 0.0
+        return G - G.sum(axis=1, keepdims=True) * pi
+
     def grad_log_prob(self, theta, states, actions) -> np.ndarray:
         """The scores :math:`e_{s_j} (e_{a_j} - \\pi_\\theta(\\cdot \\mid s_j))^\\top`, shape ``(m, S, A)``."""
         pi = self.probs(theta)

@@ -502,3 +502,40 @@ def test_optimal_constant_baseline_sample_form_and_bad_input():
         reinforce_gradient(batch, SoftmaxPolicy(1, 2), np.zeros((1, 2)), 0.9, baseline=1.0, discount_baseline=1)
     with pytest.raises(TypeError, match="trajectories must be"):
         gradients.trajectory_scores("batch", SoftmaxPolicy(1, 2), np.zeros((1, 2)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(1, 4),
+    st.integers(1, 3),
+    st.sampled_from([0, 1, 4, 15, None]),
+    st.floats(0.05, 0.99),
+    st.integers(0, 2**32 - 1),
+    st.sampled_from(["softmax", "neural", "direct"]),
+)
+def test_exact_gradient_is_the_formula_of_its_docstring_from_the_public_functions_bit_for_bit(
+    n_s, n_a, horizon, gamma, seed, family
+):
+    """The policy table and kernel computed once give the very numbers of the formula composed of
+    :func:`state_distributions`, :func:`policy_values` (or the discounted visits and values) and the
+    weighted gradient of the probabilities through the scores."""
+    from lib.mdp import discounted_values, discounted_visits, policy_values, state_distributions
+    from lib.policies import _grad_prob_by_scores
+
+    rng = np.random.default_rng(seed)
+    mdp = random_mdp(rng, n_s, n_a, gamma=gamma)
+    if family == "softmax":
+        policy, theta = SoftmaxPolicy(n_s, n_a), 2 * rng.standard_normal((n_s, n_a))
+    elif family == "neural":
+        policy = NeuralSoftmaxPolicy(rng.standard_normal((n_s, 2)), n_a, hidden=3)
+        theta = rng.standard_normal(policy.shape)
+    else:
+        policy, theta = DirectPolicy(n_s, n_a), rng.dirichlet(np.ones(n_a) * 2, size=n_s) * 0.9 + 0.1 / n_a
+    if horizon is None:
+        M = discounted_visits(mdp, policy, theta)[:, None] * discounted_values(mdp, policy, theta)[1]
+    else:
+        d = state_distributions(mdp, policy, theta, horizon)
+        Q = policy_values(mdp, policy, theta, horizon)[1]
+        M = np.einsum("t,ts,tsa->sa", mdp.gamma ** np.arange(horizon + 1), d, Q)
+    by_parts = _grad_prob_by_scores(policy, theta, M) if family == "softmax" else policy.weighted_grad_prob(theta, M)
+    np.testing.assert_array_equal(exact_policy_gradient(mdp, policy, theta, horizon), by_parts)

@@ -660,3 +660,21 @@ def test_from_steps_gives_the_gradient_of_the_same_trajectories_sampled():
     np.testing.assert_array_equal(
         reinforce_gradient(rebuilt, policy, theta, mdp.gamma), reinforce_gradient(traj, policy, theta, mdp.gamma)
     )
+
+
+@settings(max_examples=50, deadline=None)
+@given(valid_problems())
+def test_policy_values_are_the_backward_recursion_written_out_bit_for_bit(problem):
+    """Q_t = r + γ P V_{t+1} and V_t = Σ_a π Q_t, step by step as the docstring writes them."""
+    P, r, rho, gamma, theta, horizon = problem
+    mdp = FiniteMDP(P, r, rho, gamma)
+    policy = SoftmaxPolicy(*r.shape)
+    pi = policy.probs(theta)
+    V_ref = np.zeros((horizon + 2, r.shape[0]))
+    Q_ref = np.empty((horizon + 1, *r.shape))
+    for t in range(horizon, -1, -1):
+        Q_ref[t] = mdp.r + mdp.gamma * mdp.P @ V_ref[t + 1]
+        V_ref[t] = np.sum(pi * Q_ref[t], axis=1)
+    V, Q = policy_values(mdp, policy, theta, horizon)
+    np.testing.assert_array_equal(V, V_ref)
+    np.testing.assert_array_equal(Q, Q_ref)

@@ -558,3 +558,22 @@ def test_policy_constructors_reject_non_integer_sizes():
         SoftmaxPolicy(2.0, 2)
     with pytest.raises(TypeError, match="action_dim"):
         GaussianPolicy(2, 1.5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 5), st.integers(1, 4), st.floats(0.0, 800.0), st.integers(0, 2**32 - 1))
+def test_softmax_weighted_grad_prob_is_the_weighted_score_sum_over_the_pairs_bit_for_bit(n_s, n_a, scale, seed):
+    """The table formula gives the very numbers of the sum of the scores over every pair of positive probability
+    (logits up to 800 apart, so that probabilities underflow to 0, and weights of both signs)."""
+    from lib.policies import _grad_prob_by_scores
+
+    rng = np.random.default_rng(seed)
+    policy = SoftmaxPolicy(n_s, n_a)
+    theta = scale * rng.standard_normal((n_s, n_a))
+    weights = rng.standard_normal((n_s, n_a)) * 10.0 ** rng.integers(-3, 4, size=(n_s, n_a))
+    fast = policy.weighted_grad_prob(theta, weights)
+    by_scores = _grad_prob_by_scores(policy, theta, weights)
+    np.testing.assert_array_equal(fast, by_scores)
+    assert np.array_equal(np.signbit(fast), np.signbit(by_scores))
+    with pytest.raises(ValueError, match="weights must have shape"):
+        policy.weighted_grad_prob(theta, np.zeros(n_s * n_a + 1))
