@@ -132,7 +132,9 @@ class Player:
         Number of frames, >= 1.
     artists : dict
         The artists that change from frame to frame, by name, for tests and for readers who
-        want to look at a frame's data.
+        want to look at a frame's data. The frames are drawn in layers from them (what comes
+        before them in matplotlib's order is drawn once); a frame in which anything else changed
+        is drawn whole, so a missing entry costs time, never a wrong frame.
     alt : str
         Text alternative of the frame image (what frame 0 shows).
     caption : str
