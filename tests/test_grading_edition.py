@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html as html_lib
 import json
+import os
 import re
 import subprocess
 import sys
@@ -124,3 +125,15 @@ def test_staging_refuses_the_book_itself_as_destination(tmp_path):
         stage_student_edition(ROOT, ROOT)
     with pytest.raises(ValueError, match="root"):
         stage_student_edition(tmp_path, tmp_path / "out")
+
+
+def test_an_edition_staged_under_the_build_folder_does_not_contain_itself(tmp_path):
+    root = tmp_path / "book"
+    (root / "chapters" / "exercises").mkdir(parents=True)
+    (root / "_config.yml").write_text("execute:\n  cache: _build/.jupyter_cache\n")
+    (root / "_build" / "vendor" / "mathjax").mkdir(parents=True)
+    dest = stage_student_edition(root, root / "_build" / "editions" / "student")
+    linked = {p.name: p.resolve() for p in (dest / "_build").iterdir()}
+    assert linked == {".jupyter_cache": root / "_build" / ".jupyter_cache", "vendor": root / "_build" / "vendor"}
+    walked = [folder for folder, _, _ in os.walk(dest, followlinks=True)]
+    assert len(walked) < 20 and not any(Path(f).resolve() == dest for f in walked[1:])

@@ -49,6 +49,26 @@ def _link_tree(src: Path, dest: Path, replace: Path) -> None:
             (dest / entry.name).symlink_to(entry.resolve())
 
 
+def _link_build_folder(root: Path, dest: Path, cache: str | None) -> None:
+    """Give the edition the book's execution cache and vendored files, entry by entry.
+
+    ``dest/_build`` holds a link to each entry of ``root/_build`` but the one the edition is
+    staged in (``make book`` stages it in ``_build/editions``): a link to the whole folder would
+    put the edition inside itself, a loop that every search of the source tree walks down.
+    The execution cache (``cache``, ``execute.cache`` of the configuration) is made first if it
+    belongs in ``_build``, so that the two editions share it.
+    """
+    build = root / "_build"
+    if not build.is_dir():
+        return
+    if cache and (root / cache).resolve().parent == build.resolve():
+        (root / cache).mkdir(exist_ok=True)
+    (dest / "_build").mkdir()
+    for entry in sorted(build.iterdir()):
+        if not dest.is_relative_to(entry.resolve()):
+            (dest / "_build" / entry.name).symlink_to(entry.resolve())
+
+
 def stage_student_edition(root, dest) -> Path:
     """Write the source tree of the student edition into ``dest`` (emptied first).
 
@@ -72,15 +92,14 @@ def stage_student_edition(root, dest) -> Path:
     if dest.exists():
         shutil.rmtree(dest)
     _link_tree(root, dest, EXERCISES)
-    if (root / "_build").is_dir():  # the execution cache, and whatever the build vendors there
-        (dest / "_build").symlink_to(root / "_build")
+    config = yaml.safe_load((root / "_config.yml").read_text(encoding="utf-8"))
+    _link_build_folder(root, dest, (config.get("execute") or {}).get("cache"))
     for path in sorted((root / EXERCISES).glob("*.ipynb")):
         target = dest / EXERCISES / path.name
         target.unlink()
         nb = student_notebook(nbformat.read(path, as_version=4), plain_markdown=False)
         nb.metadata.setdefault("grading", {})["edition"] = "student"
         nbformat.write(nb, target)
-    config = yaml.safe_load((root / "_config.yml").read_text(encoding="utf-8"))
     execute = config.setdefault("execute", {})
     execute["exclude_patterns"] = [*execute.get("exclude_patterns", []),
                                    f"{EXERCISES.as_posix()}/*"]
