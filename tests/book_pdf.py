@@ -213,15 +213,13 @@ def _normalized(text: str) -> str:
     return re.sub(r"[^0-9a-z]+", "", unicodedata.normalize("NFKC", text).lower())
 
 
-def section_pages(chapter_pdf: bytes, sections: list[str]) -> list[int | None]:
-    """For each section title, the page of the chapter's PDF (from 0) where it first appears.
+def section_pages(page_texts: list[str], sections: list[str]) -> list[int | None]:
+    """For each section title, the page of a chapter (from 0) where it first appears.
 
-    Sections are looked for in order, each at or after the page of the one before; ``None``
-    for a title that is not found.
+    ``page_texts`` holds the text of each of the chapter's pages. Sections are looked for in
+    order, each at or after the page of the one before; ``None`` for a title that is not found.
     """
-    from pypdf import PdfReader
-
-    texts = [_normalized(p.extract_text() or "") for p in PdfReader(io.BytesIO(chapter_pdf)).pages]
+    texts = [_normalized(text) for text in page_texts]
     found: list[int | None] = []
     start = 0
     for title in sections:
@@ -266,18 +264,27 @@ def print_contents(driver, book: str, parts: list[tuple[str, list[Chapter]]]) ->
     return print_to_pdf(driver, book, "Contents", 1)
 
 
-def join(contents: bytes, chapters: list[Chapter], book: str, out: Path) -> None:
-    """Write the contents, then every chapter, with one bookmark per chapter and per section."""
+def join(contents: bytes, chapters: list[Chapter], book: str, out: Path) -> list[str]:
+    """Write the contents, then every chapter, with one bookmark per chapter and per section.
+
+    Returns
+    -------
+    list of str
+        pypdf's text of every page written, in order (read once, for the section bookmarks).
+    """
     from pypdf import PdfReader, PdfWriter
 
     writer = PdfWriter()
     writer.append(PdfReader(io.BytesIO(contents)))
     writer.add_outline_item(title="Contents", page_number=0)
+    texts = [page.extract_text() or "" for page in writer.pages]
     for chapter in chapters:
         start = len(writer.pages)
         writer.append(PdfReader(io.BytesIO(chapter.pdf)))
+        page_texts = [page.extract_text() or "" for page in writer.pages[start:]]
+        texts += page_texts
         parent = writer.add_outline_item(title=chapter.title, page_number=start)
-        for title, page in zip(chapter.sections, section_pages(chapter.pdf, chapter.sections), strict=True):
+        for title, page in zip(chapter.sections, section_pages(page_texts, chapter.sections), strict=True):
             if page is not None:
                 writer.add_outline_item(title=title, page_number=start + page, parent=parent)
     writer.add_metadata({"/Title": book})
@@ -285,16 +292,21 @@ def join(contents: bytes, chapters: list[Chapter], book: str, out: Path) -> None
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("wb") as fh:
         writer.write(fh)
+    return texts
 
 
-def print_book(driver, base_url: str, docnames: list[str], out: Path, book_root: Path = BOOK_ROOT) -> list[Chapter]:
+def print_book(
+    driver, base_url: str, docnames: list[str], out: Path, book_root: Path = BOOK_ROOT
+) -> tuple[list[Chapter], list[str]]:
     """Print ``docnames`` (in order) below ``base_url`` into one PDF at ``out``, contents first.
 
     Returns
     -------
-    list of Chapter
+    chapters : list of Chapter
         Each printed page of the book, with the number of its first PDF page (counting the
         contents' pages, from 1).
+    texts : list of str
+        pypdf's text of every page of the PDF, in order.
     """
     book = book_title(book_root)
     chapters = print_chapters(driver, base_url, docnames, book, first_page=2)
@@ -309,8 +321,8 @@ def print_book(driver, base_url: str, docnames: list[str], out: Path, book_root:
         by_name = {c.docname: c for c in chapters}
         parts = [(caption, [by_name[d] for d in names if d in by_name]) for caption, names in toc_parts(book_root)]
         contents = print_contents(driver, book, parts)
-    join(contents, chapters, book, out)
-    return chapters
+    texts = join(contents, chapters, book, out)
+    return chapters, texts
 
 
 def book_pdf(html_dir: Path, out: Path, book_root: Path = BOOK_ROOT) -> int:

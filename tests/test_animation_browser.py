@@ -4,22 +4,22 @@ For every player the chapters show, headless Chromium (no network but 127.0.0.1)
 of the strict build and checks what a reader does with it: the player's script ran (its
 ``Animation`` object exists, with as many frames as the page holds); pressing play with the
 keyboard moves the shown frame on; moving the slider to a chosen frame with the arrow keys shows
-exactly that frame's image; axe, run over the whole page, finds nothing in a player; at a phone's width (390 px) nothing
-scrolls sideways; for a reader who prefers reduced motion the repeating modes are off; in print
-the controls are hidden and the still frame shows. One page is also opened from disk
-(``file://``), with no server at all.
+exactly that frame's image; axe, run over the whole page, finds nothing in a player; at a phone's
+width (390 px) nothing scrolls sideways; for a reader who prefers reduced motion the repeating
+modes are off; in print the controls are hidden and the still frame shows. One page is also
+opened from disk (``file://``), with no server at all. The axe report and the phone's width
+are read from the one visit of the page that the tests of the whole book judge too
+(:func:`book_visit.visit`).
 """
 
 from __future__ import annotations
 
-import glob
-import os
 import re
 import time
-from pathlib import Path
 
 import pytest
-from browser_utils import BOOK_ROOT, DESKTOP, PHONE, chromium, open_page, resize, serve
+from book_visit import visit
+from browser_utils import DESKTOP, PHONE, chromium, open_page, serve
 
 from lib.animation import frame_data
 
@@ -36,28 +36,6 @@ PLAYERS = {
     "reinforce_grid": "chapters/06_reinforce.html",
     "pendulum_balance": "chapters/06_reinforce.html",
 }
-
-
-# The whole page is checked (rules such as landmark-unique compare a player with the rest of its
-# page), and the violations whose elements lie in a player are kept.
-_AXE_IN_PLAYERS = """
-const done = arguments[arguments.length - 1];
-axe.run(document, {resultTypes: ['violations']}).then(
-  (r) => done({violations: r.violations.map((v) => ({id: v.id, impact: v.impact, help: v.help,
-    targets: v.nodes.map((n) => n.target.join(' '))
-      .filter((t) => { const e = document.querySelector(t); return e && e.closest('.book-player'); })}))
-    .filter((v) => v.targets.length)}),
-  (e) => done({error: String(e)}));
-"""
-
-
-def _axe_source() -> str:
-    """The axe-core engine ``make test`` installs from npm (or ``AXE_CORE_JS``)."""
-    found = [c for c in [os.environ.get("AXE_CORE_JS", "")] + sorted(
-        glob.glob(str(BOOK_ROOT / "_build/vendor/axe-core-*/node_modules/axe-core/axe.min.js"))) if c]
-    if not found or not Path(found[-1]).is_file():
-        pytest.fail("axe-core not installed: run `make test` or set AXE_CORE_JS to axe.min.js", pytrace=False)
-    return Path(found[-1]).read_text(encoding="utf8")
 
 
 @pytest.fixture(scope="module")
@@ -161,35 +139,21 @@ def test_play_moves_the_frame_and_the_slider_shows_the_chosen_frame(driver, book
 
 
 @pytest.mark.parametrize("page", sorted(set(PLAYERS.values())))
-def test_axe_finds_nothing_in_the_players_of_a_page(driver, book_url, page):
-    name = next(n for n, p in PLAYERS.items() if p == page)
-    _open(driver, book_url + page, name)
-    driver.execute_script(_axe_source())
-    report = driver.execute_async_script(_AXE_IN_PLAYERS)
+def test_axe_finds_nothing_in_the_players_of_a_page(driver, book_url, built_book, page):
+    """axe over the whole page (rules such as landmark-unique compare a player with the rest of
+    its page) finds no violation whose elements lie in a player."""
+    report = visit(driver, book_url, built_book.html, page).axe
     assert "error" not in report, report
-    assert report["violations"] == []
+    assert [v for v in report["violations"] if v["playerTargets"]] == []
 
 
 @pytest.mark.parametrize("name", sorted(PLAYERS))
-def test_nothing_scrolls_sideways_at_phone_width(driver, book_url, name):
-    _open(driver, book_url + PLAYERS[name], name)
-    resize(driver, PHONE)
-    try:
-        widths = driver.execute_script(
-            """
-            const figure = document.getElementById('player-' + arguments[0]);
-            const column = figure.closest('main') || document.body;
-            const parts = [...figure.querySelectorAll('img, input, button, .anim-buttons, form, figcaption')]
-              .filter((e) => e.getClientRects().length);
-            return {page: document.documentElement.scrollWidth, window: window.innerWidth,
-                    right: Math.max(...parts.map((e) => e.getBoundingClientRect().right)),
-                    column: column.getBoundingClientRect().right,
-                    image: document.getElementById('_anim_img_' + arguments[0]).getBoundingClientRect().width};
-            """,
-            name,
-        )
-    finally:
-        resize(driver, DESKTOP)
+def test_nothing_scrolls_sideways_at_phone_width(driver, book_url, built_book, name):
+    """Narrowed from the desktop's width to a phone's, the player fits the window and its column."""
+    report = visit(driver, book_url, built_book.html, PLAYERS[name])
+    assert name not in report.players_not_loaded, f"the player's script did not load: window.anim_{name} is missing"
+    assert name in report.players, f"{PLAYERS[name]} has no player {name}"
+    widths = report.players[name]
     assert widths["window"] == PHONE[0]
     assert widths["page"] <= widths["window"], widths
     assert widths["right"] <= widths["column"] + 0.5, widths

@@ -1,170 +1,38 @@
 """The built book in a real browser, the way a reader meets it.
 
-One headless Chromium, with no network but 127.0.0.1, opens every page of the strict build
-(served by ``http.server``) once and records what a reader would run into: console errors,
-formulas MathJax left as TeX, images that do not load or have no alt text, cell outputs that
-show a traceback, solution toggles that do not open and close, and the axe-core accessibility
-report. Each test below then judges one of these over all pages. A screenshot of each page's
-first screen goes to ``_build/screenshots/``, and one at a phone's width (390 px) to
-``_build/screenshots/phone/``.
+One headless Chromium, with no network but 127.0.0.1, visits every page of the strict build
+(served by ``http.server``) once (:func:`book_visit.visit`) and records what a reader would run
+into: console errors, formulas MathJax left as TeX, images that do not load or have no alt
+text, cell outputs that show a traceback, solution toggles that do not open and close, and the
+axe-core accessibility report. Each test below then judges one of these over all pages. A
+screenshot of each page's first screen goes to ``_build/screenshots/``, and one at a phone's
+width (390 px) to ``_build/screenshots/phone/``.
 """
 
 from __future__ import annotations
 
-import glob
-import os
 import re
 import time
 import unicodedata
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from book_pdf import MARGINS_CM, print_book
+from book_visit import SCREENSHOTS, PageReport, screenshot_name, severe, visit
 from browser_utils import (
-    BOOK_ROOT,
     DESKTOP,
     MATHJAX_VERSION,
-    PHONE,
     built_pages,
     chromium,
-    heading,
     open_page,
     page_title,
-    resize,
     serve,
     toc_source,
-    wait_for_images,
 )
 from pdf_pages import pdf_layout
-
-SCREENSHOTS = BOOK_ROOT / "_build" / "screenshots"
-
-
-def _axe_source() -> str:
-    """The axe-core engine that ``make test`` installs from npm (pinned in the Makefile)."""
-    candidates = [os.environ.get("AXE_CORE_JS", "")]
-    candidates += sorted(
-        glob.glob(str(BOOK_ROOT / "_build/vendor/axe-core-*/node_modules/axe-core/axe.min.js"))
-    )
-    found = [c for c in candidates if c and Path(c).is_file()]
-    if not found:
-        pytest.fail(
-            "axe-core not installed: run `make test` (it installs axe-core with npm) "
-            "or set AXE_CORE_JS to axe.min.js",
-            pytrace=False,
-        )
-    return Path(found[-1]).read_text(encoding="utf8")
-
-
-# What one visit measures. Math: every .math element must hold a rendered mjx-container and
-# no TeX may be left in the text outside code. TeX errors and undefined macros (MathJax's
-# noundefined extension prints them in red) count too; CHTML draws glyphs with CSS, so their
-# text is read from the assistive MathML that MathJax puts beside each formula.
-_PROBE = r"""
-const main = document.querySelector('main') || document.body;
-const maths = [...main.querySelectorAll('.math')].filter((e) => !e.closest('pre, code'));
-const clone = main.cloneNode(true);
-clone.querySelectorAll('pre, code, script, style, textarea, mjx-container, .highlight')
-  .forEach((e) => e.remove());
-const text = clone.textContent;
-const rawTex = [];
-const patterns = [/\\\(|\\\)|\\\[|\\\]/g, /\$\$/g, /\$[^$\n]{1,200}\$/g,
-  /\\(frac|sum|int|mathbb|mathcal|mathrm|begin|end|left|right|theta|sigma|gamma|nabla|pi)\b/g];
-for (const re of patterns) {
-  for (const m of text.matchAll(re)) {
-    rawTex.push(text.slice(Math.max(0, m.index - 30), m.index + 40).replace(/\s+/g, ' '));
-  }
-}
-const mathErrors = [...document.querySelectorAll('mjx-merror, mjx-assistive-mml merror')]
-  .map((e) => e.getAttribute('data-mjx-error') || e.textContent);
-const undefinedMacros = [...document.querySelectorAll('mjx-assistive-mml mtext[mathcolor="red"]')]
-  .map((e) => e.textContent);
-const images = [...document.images].map((img) => ({
-  src: img.getAttribute('src'), alt: img.getAttribute('alt'), complete: img.complete,
-  width: img.naturalWidth}));
-const tracebacks = [...new Set([...main.querySelectorAll(
-    '.cell_output .traceback, .cell_output .highlight-ipythontb, .cell_output .output.error')]
-  .concat([...main.querySelectorAll('.cell_output')]
-    .filter((e) => /Traceback \(most recent call last\)/.test(e.textContent)))
-  .concat([...main.querySelectorAll('.cell_output .output.stderr')]
-    .filter((e) => /(Error|Exception|Warning)\b/.test(e.textContent))))]
-  .filter((e, _, all) => !all.some((o) => o !== e && o.contains(e)))
-  .map((e) => e.textContent.trim().slice(0, 300));
-const foreign = performance.getEntriesByType('resource').map((r) => r.name)
-  .filter((n) => !n.startsWith(location.origin) && !n.startsWith('data:'));
-return {
-  title: document.title, maths: maths.length,
-  unrendered: maths.filter((e) => !e.querySelector('mjx-container'))
-    .map((e) => e.textContent.trim().slice(0, 80)),
-  containers: main.querySelectorAll('mjx-container').length,
-  assistive: main.querySelectorAll('mjx-container > mjx-assistive-mml').length,
-  rawTex, mathErrors, undefinedMacros, images, tracebacks, foreign,
-  toggles: document.querySelectorAll('button.toggle-button').length,
-  details: main.querySelectorAll('details').length,
-};
-"""
-
-# Is the body of a toggled block (an admonition's content, a <details>' content) visible?
-_SHOWN = r"""
-const el = arguments[0];
-const parts = el.tagName === 'DETAILS'
-  ? [...el.children].filter((c) => c.tagName !== 'SUMMARY')
-  : [...el.children].filter((c) => !c.classList.contains('admonition-title'));
-return parts.length > 0 && parts.some(
-  (c) => c.checkVisibility({visibilityProperty: true}) && c.getBoundingClientRect().height > 0);
-"""
-
-_AXE_RUN = r"""
-const done = arguments[arguments.length - 1];
-axe.run(document, {resultTypes: ['violations'], reporter: 'no-passes'}).then(
-  (r) => done({version: axe.version, violations: r.violations.map((v) => ({
-    id: v.id, impact: v.impact, help: v.help, count: v.nodes.length,
-    targets: v.nodes.slice(0, 5).map((n) => n.target.join(' '))}))}),
-  (e) => done({error: String(e)}));
-"""
-
-
-# Formulas wider than their column. MathJax 4 breaks a display that does not fit into lines
-# (displayOverflow: "linebreak", _ext/mathjax_local.py) and breaks it again when the window is
-# resized, so a display that still overflows (it scrolls, or runs past the column) is one it
-# found no place to break. Text is cut by code points: MathJax 4's text is math-alphanumeric
-# characters outside the BMP, which a cut between surrogates would make unreadable.
-_TOO_WIDE = r"""
-const found = [];
-document.querySelectorAll('mjx-container').forEach((el) => {
-  if (el.closest('table')) return;
-  const display = el.getAttribute('display') === 'true';
-  if (!display && el.closest('mjx-container[display="true"]')) return;
-  const box = display ? (el.closest('div.math, .cell_output, .output') || el.parentElement)
-                      : el.closest('p, li, dd, dt, td, th, figcaption, div');
-  const width = display ? el.scrollWidth : el.getBoundingClientRect().width;
-  const room = box.getBoundingClientRect().right - el.getBoundingClientRect().left;
-  if (width > (display ? box.clientWidth : room) + 2) {
-    const text = Array.from(el.textContent || '').slice(0, 80).join('');
-    found.push({display, width: Math.round(width), room: Math.round(display ? box.clientWidth : room), text});
-  }
-});
-return found;
-"""
-
-
-@dataclass
-class PageReport:
-    """What one visit of one page found."""
-
-    page: str
-    title: str = ""
-    mathjax: str | None = None
-    probe: dict = field(default_factory=dict)
-    console: list[str] = field(default_factory=list)
-    toggles: list[dict] = field(default_factory=list)
-    axe: dict = field(default_factory=dict)
-    screenshot: Path | None = None
-    heading: str = ""
-    too_wide: dict[str, list[dict]] = field(default_factory=dict)
 
 
 @pytest.fixture(scope="session")
@@ -180,106 +48,27 @@ def browser():
     driver.quit()
 
 
-# The browser asks every site for /favicon.ico on its own; the book has none, and no page
-# asks for it, so that 404 is no error of the page.
-_FAVICON = re.compile(r"^http://127\.0\.0\.1:\d+/favicon\.ico - Failed to load resource")
-
-
-def _severe(driver) -> list[str]:
-    """The console's SEVERE entries since the last call."""
-    return [
-        e["message"]
-        for e in driver.get_log("browser")
-        if e["level"] == "SEVERE" and not _FAVICON.match(e["message"])
-    ]
-
-
-def _exercise_toggles(driver, details_per_page: int = 2) -> list[dict]:
-    """Open and close every solution toggle and a few ``<details>`` blocks; report each.
-
-    The ``<details>`` blocks (hidden code cells) all work alike, so the first
-    ``details_per_page`` of a page stand for the others and keep the visit short.
-    """
-    from selenium.webdriver.common.by import By
-
-    results = []
-    buttons = driver.find_elements(By.CSS_SELECTOR, "button.toggle-button")
-    details = driver.find_elements(By.CSS_SELECTOR, "main details")[:details_per_page]
-    for kind, handle in [("toggle", b) for b in buttons] + [("details", d) for d in details]:
-        if kind == "toggle":
-            block = driver.find_element(By.ID, handle.get_attribute("data-target"))
-            clicker = handle
-        else:
-            block = handle
-            clicker = handle.find_element(By.CSS_SELECTOR, "summary")
-        label = " ".join((block.get_attribute("id") or clicker.text or "").split())[:60]
-        driver.execute_script("arguments[0].scrollIntoView({block: 'center'})", clicker)
-        before = driver.execute_script(_SHOWN, block)
-        clicker.click()
-        opened = driver.execute_script(_SHOWN, block)
-        clicker.click()
-        closed = not driver.execute_script(_SHOWN, block)
-        results.append(
-            {"kind": kind, "label": label, "hidden_at_first": not before, "opens": opened,
-             "closes": closed}
-        )
-    return results
-
-
-def _screenshot_name(page: str) -> str:
-    return page.removesuffix(".html").replace("/", "__") + ".png"
-
-
 @pytest.fixture(scope="session")
 def reports(built_book, book_url, browser, summary, printing) -> dict[str, PageReport]:
     """Visit every built page once and record everything the tests below judge.
 
-    The PDF is printed meanwhile, in a browser of its own (``printing``).
+    A page the tests of the animated figures visited already in this session is not visited
+    again (:func:`book_visit.visit`). The PDF is printed meanwhile, in a browser of its own
+    (``printing``).
     """
-    axe = _axe_source()
     pages = built_pages(built_book.html)
     assert pages, "the build produced no pages"
-    (SCREENSHOTS / "phone").mkdir(parents=True, exist_ok=True)
-    found: dict[str, PageReport] = {}
-    seconds = Counter()
-    _severe(browser)
-    for page in pages:
-        report = found[page] = PageReport(page)
-        started = time.perf_counter()
-        state = open_page(browser, book_url + page)
-        report.mathjax = state.get("mathjax")
-        if "error" in state:
-            report.console.append(f"MathJax typesetting failed: {state['error']}")
-        wait_for_images(browser)
-        report.probe = browser.execute_script(_PROBE)
-        report.title = report.probe["title"]
-        report.heading = heading(browser)
-        seconds["load and typeset"] += time.perf_counter() - started
-        started = time.perf_counter()
-        report.too_wide["desktop"] = browser.execute_script(_TOO_WIDE)
-        browser.execute_script("window.scrollTo(0, 0)")
-        report.screenshot = SCREENSHOTS / _screenshot_name(page)
-        browser.save_screenshot(str(report.screenshot))
-        resize(browser, PHONE)
-        report.too_wide["phone"] = browser.execute_script(_TOO_WIDE)
-        browser.execute_script("window.scrollTo(0, 0)")
-        browser.save_screenshot(str(SCREENSHOTS / "phone" / _screenshot_name(page)))
-        resize(browser, DESKTOP)
-        seconds["screenshots and phone width"] += time.perf_counter() - started
-        started = time.perf_counter()
-        report.toggles = _exercise_toggles(browser)
-        seconds["toggles"] += time.perf_counter() - started
-        started = time.perf_counter()
-        browser.execute_script(axe)
-        report.axe = browser.execute_async_script(_AXE_RUN)
-        seconds["axe"] += time.perf_counter() - started
-        report.console += _severe(browser)
-    keep = {_screenshot_name(p) for p in pages}
+    started = time.perf_counter()
+    found = {page: visit(browser, book_url, built_book.html, page) for page in pages}
+    wall = time.perf_counter() - started
+    keep = {screenshot_name(p) for p in pages}
     for old in list(SCREENSHOTS.glob("*.png")) + list(SCREENSHOTS.glob("phone/*.png")):
         if old.name not in keep:
             old.unlink()
+    seconds = sum((r.seconds for r in found.values()), Counter())
     spent = ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items())
-    summary.append(f"browser: {len(pages)} pages in {sum(seconds.values()):.1f} s ({spent})")
+    summary.append(f"browser: {len(pages)} pages in {sum(seconds.values()):.1f} s ({spent}); "
+                   f"{wall:.1f} s here, the rest in the tests of the animated figures")
     summary.append(f"screenshots: {SCREENSHOTS}")
     return found
 
@@ -432,7 +221,7 @@ def test_search_finds_reinforce(browser, book_url, built_book):
         })();
         """
     )
-    console = _severe(browser)
+    console = severe(browser)
     assert not console, console
     hits = {path.lstrip("/") for path in found}
     assert hits, f"the search page found nothing for {word}"
@@ -463,8 +252,9 @@ EMPTY_FRAME_CM = 2.0
 class PrintedBook:
     """``make pdf``'s PDF of the strict build, with what the tests read from it.
 
-    ``texts`` holds pypdf's text of every page, ``layout`` the measure of every page's image
-    (:func:`pdf_pages.pdf_layout`), both read once for all the tests below.
+    ``texts`` holds pypdf's text of every page (read once, as the pages were written:
+    :func:`book_pdf.join`), ``layout`` the measure of every page's image
+    (:func:`pdf_pages.pdf_layout`), both for all the tests below.
     """
 
     path: Path
@@ -475,20 +265,15 @@ class PrintedBook:
 
 
 def _print_and_read(book_url: str, docnames: list[str], out: Path) -> PrintedBook:
-    """Print the book with a browser of its own, then read the PDF's text and page images."""
-    from pypdf import PdfReader
-
+    """Print the book with a browser of its own (reading its text), then read its page images."""
     seconds = {}
     started = time.perf_counter()
     driver = chromium(DESKTOP)
     try:
-        chapters = print_book(driver, book_url, docnames, out)
+        chapters, texts = print_book(driver, book_url, docnames, out)
     finally:
         driver.quit()
-    seconds["print"] = time.perf_counter() - started
-    started = time.perf_counter()
-    texts = [page.extract_text() or "" for page in PdfReader(out).pages]
-    seconds["text"] = time.perf_counter() - started
+    seconds["print and text"] = time.perf_counter() - started
     started = time.perf_counter()
     layout = pdf_layout(out, MARGINS_CM)
     seconds["page images"] = time.perf_counter() - started
@@ -519,6 +304,7 @@ def test_pdf_follows_the_table_of_contents(printed_book, built_book, summary):
     chapters = printed_book.chapters
     reader = PdfReader(printed_book.path)
     count = len(reader.pages)
+    assert len(printed_book.texts) == count
     summary.append(f"pdf: {count} pages for {len(chapters)} book pages")
     titles = [page_title(built_book.html / f"{d}.html") for d in built_book.docnames]
     assert all(titles), titles
