@@ -8,7 +8,7 @@ of the first screen to ``_build/screenshots/`` and one at a phone's width (390 p
 ``_build/screenshots/phone/``.
 
 The tests of the whole book (``test_browser.py``) and of its animated figures
-(``test_animation_browser.py``) judge the same visits: :func:`visit` keeps each page's report
+(``test_browser_animation.py``) judge the same visits: :func:`visit` keeps each page's report
 for the test session, so a page is loaded, checked with axe and resized once, whichever test
 asks first.
 """
@@ -106,7 +106,7 @@ return parts.length > 0 && parts.some(
 """
 
 # The whole page is checked; for each violation, besides the first targets, the targets that lie
-# in an animated figure (a ``.book-player``), which test_animation_browser.py judges.
+# in an animated figure (a ``.book-player``), which test_browser_animation.py judges.
 _AXE_RUN = r"""
 const done = arguments[arguments.length - 1];
 const inPlayer = (t) => { const e = document.querySelector(t); return !!(e && e.closest('.book-player')); };

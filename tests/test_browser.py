@@ -50,25 +50,21 @@ def browser():
 
 @pytest.fixture(scope="session")
 def reports(built_book, book_url, browser, summary, printing) -> dict[str, PageReport]:
-    """Visit every built page once and record everything the tests below judge.
+    """Visit every built page once (:func:`book_visit.visit`) and record everything the tests
+    below and those of the animated figures (``test_browser_animation.py``) judge.
 
-    A page the tests of the animated figures visited already in this session is not visited
-    again (:func:`book_visit.visit`). The PDF is printed meanwhile, in a browser of its own
-    (``printing``).
+    The PDF is printed meanwhile, in a browser of its own (``printing``).
     """
     pages = built_pages(built_book.html)
     assert pages, "the build produced no pages"
-    started = time.perf_counter()
     found = {page: visit(browser, book_url, built_book.html, page) for page in pages}
-    wall = time.perf_counter() - started
     keep = {screenshot_name(p) for p in pages}
     for old in list(SCREENSHOTS.glob("*.png")) + list(SCREENSHOTS.glob("phone/*.png")):
         if old.name not in keep:
             old.unlink()
     seconds = sum((r.seconds for r in found.values()), Counter())
     spent = ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items())
-    summary.append(f"browser: {len(pages)} pages in {sum(seconds.values()):.1f} s ({spent}); "
-                   f"{wall:.1f} s here, the rest in the tests of the animated figures")
+    summary.append(f"browser: {len(pages)} pages in {sum(seconds.values()):.1f} s ({spent})")
     summary.append(f"screenshots: {SCREENSHOTS}")
     return found
 
