@@ -23,7 +23,7 @@ from lib.grading.report import write_reports
 from lib.grading.runner import grade_many
 from lib.grading.spec import load_exercises
 
-CELL_TIMEOUT, TIMEOUT = 5.0, 30.0
+CELL_TIMEOUT, TIMEOUT = 5.0, 15.0
 
 ZEROS = {  # wrong answers of the right shapes
     "q7": "def two_action_gradient(theta, rewards, actions):\n    return 0.0",
@@ -178,7 +178,8 @@ def batch(tmp_path_factory):
         rows = {row["file"].rsplit("/", 1)[-1].rsplit(".", 1)[0]: row for row in csv.DictReader(f)}
     by_name = dict(zip(list(paths) + ["other"], results + other, strict=True))
     for name, r in by_name.items():
-        print(f"{name:26s} {r.total:5g}/{r.maximum:<3g} {r.status:20s} {r.seconds:6.1f} s")
+        again = " graded again alone" if any("graded again alone" in m for m in r.messages) else ""
+        print(f"{name:26s} {r.total:5g}/{r.maximum:<3g} {r.status:20s} {r.seconds:6.1f} s{again}")
     return rows, by_name, before, after, out
 
 

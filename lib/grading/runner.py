@@ -103,6 +103,9 @@ class SubmissionResult:
     seconds: float = 0.0
     isolation: str = ""
     leftovers: int = 0
+    ran: tuple[float, float] | None = None
+    """``time.monotonic()`` when its grading began and ended: every process of its kernel was
+    started and killed in between (None when unknown)."""
 
     @property
     def total(self) -> float:
@@ -677,7 +680,8 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
         result.flag("grader_error", f"the grader failed on this file: {type(exc).__name__}: {exc}")
         if result.exercise is not None and not result.questions:
             result.questions = zero_scores(exercises[result.exercise], "grader error")
-    result.seconds = time.monotonic() - start
+    end = time.monotonic()
+    result.seconds, result.ran = end - start, (start, end)
     return result
 
 
@@ -692,17 +696,31 @@ FLAGGING = ("output_limit", "memory_limit", "process_limit", "disk_limit", "bad_
 """Statuses of a submission that may have slowed the others of its batch."""
 SLOWED = ("timeout", "submission_timeout", "kernel_died")
 """Statuses that another submission's load may have caused."""
+AFTERMATH = 2.0
+"""Seconds after a flagged submission's processes are gone during which it still counts as
+running beside the others (the memory and caches it emptied are being filled again)."""
+
+
+def _beside(a: SubmissionResult, b: SubmissionResult) -> bool:
+    """``a`` and ``b`` were graded at the same time (:data:`AFTERMATH` after ``b`` included);
+    when either time is unknown, they may have been."""
+    if a.ran is None or b.ran is None:
+        return True
+    return a.ran[0] < b.ran[1] + AFTERMATH and b.ran[0] < a.ran[1]
 
 
 def _grade_again_alone(results, paths, contents, exercises, **options) -> None:
-    """Fairness under load: when a batch held a submission that hit a limit or left processes
-    running, grade again, one at a time, every other one that timed out or whose kernel died,
-    and keep the second grading (which says so)."""
-    flagged = {i for i, r in enumerate(results) if r.status in FLAGGING or r.leftovers}
+    """Fairness under load: grade again, one at a time, every submission that timed out or
+    whose kernel died while another one that hit a limit or left processes running was being
+    graded, and keep the second grading (which says so). One that ended before the flagged
+    one began, or began after it ended, ran beside nothing that could have slowed it."""
+    flagged = [r for r in results if r.status in FLAGGING or r.leftovers]
     if not flagged:
         return
     for i, r in enumerate(results):
         if r.status not in SLOWED or r.leftovers:  # its own processes, not another's
+            continue
+        if not any(_beside(r, f) for f in flagged if f is not r):
             continue
         again = grade_submission(paths[i], exercises, data=contents[i], **options)
         again.messages.insert(0, f"graded again alone: in the batch it ended as {r.status!r} "
