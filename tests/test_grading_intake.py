@@ -26,7 +26,7 @@ from grading_support import PG, TESTS, instructor, variant, write
 
 from lib.grading import intake, runner
 from lib.grading.examples import PARTIAL_REWARD_TO_GO
-from lib.grading.intake import Refused, parse_notebook, read_submission, restore_submission
+from lib.grading.intake import Refused, code_sources, parse_notebook, read_submission, restore_submission
 from lib.grading.report import gradescope_results, write_reports
 from lib.grading.runner import SubmissionResult, grade_many
 from lib.grading.sandbox import Isolation
@@ -183,6 +183,21 @@ def test_a_code_cell_too_deep_to_parse_is_refused_before_any_kernel():
         parse_notebook(_json({**V4, "cells": cells}))
     assert info.value.status == "unreadable_code" and "code cell 3 is nested" in str(info.value)
     assert parse_notebook(_json({**V4, "cells": cells[:3]})).cells[2].source.startswith("this")
+
+
+def test_code_past_the_callers_limit_is_left_unparsed_and_the_rest_parsed():
+    """The deep cell above, in a notebook of more code than the caller runs: not parsed."""
+    sources = ["", "x = 1", "   ", "y = " + "+".join(["a"] * 100_000)]
+    cells = [{"cell_type": "code", "id": f"c{i}", "metadata": {}, "outputs": [],
+              "execution_count": None, "source": src} for i, src in enumerate(sources)]
+    data = _json({**V4, "cells": cells})
+    size = len("x = 1") + len(sources[3])  # white space only is no code
+    nb = parse_notebook(data, max_code_chars=size - 1)
+    assert code_sources(nb) == ["x = 1", sources[3]]
+    for limit in (size, None):
+        with pytest.raises(Refused) as info:
+            parse_notebook(data, max_code_chars=limit)
+        assert info.value.status == "unreadable_code" and "code cell 2 is nested" in str(info.value)
 
 
 def test_grade_many_restores_through_no_link(tmp_path, monkeypatch):

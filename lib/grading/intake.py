@@ -21,7 +21,8 @@ through a link:
    ``ast.parse``, as the grader reads it for :mod:`lib.grading.provenance`:
    a cell nested too deeply for Python's parser (``RecursionError``,
    ``MemoryError``) refuses the notebook before any kernel starts, since where
-   its answers come from cannot be checked.
+   its answers come from cannot be checked. A notebook of more code than the
+   caller will run (``max_code_chars``) is not parsed: it is refused unread.
 3. After the batch, :func:`restore_submission` checks that the file is still
    the same regular file with the same bytes. A file changed in place is
    written back through a descriptor opened with ``O_NOFOLLOW`` on the same
@@ -45,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["STATUSES", "MAX_BYTES", "MAX_CELLS", "MAX_JSON_DEPTH", "MAX_INT_DIGITS", "Refused",
-           "Snapshot", "read_submission", "parse_notebook", "restore_submission"]
+           "Snapshot", "read_submission", "parse_notebook", "code_sources", "restore_submission"]
 
 STATUSES = ("unreadable_code", "too_many_cells", "too_large", "unreadable_file",
             "not_a_regular_file")
@@ -252,8 +253,18 @@ def _cell_count(raw: dict) -> int:
     raise Refused("not_a_notebook", "the file is JSON but not a Jupyter notebook (no cell list)")
 
 
-def parse_notebook(data: bytes, max_cells: int = MAX_CELLS):
+def parse_notebook(data: bytes, max_cells: int = MAX_CELLS, max_code_chars: int | None = None):
     """Parse a submission's bytes as a notebook (nbformat 4; version 3 is upgraded).
+
+    Parameters
+    ----------
+    data : bytes
+    max_cells : int
+        Most cells accepted.
+    max_code_chars : int, optional
+        When the code cells (:func:`code_sources`) hold more characters than this,
+        they are not parsed with ``ast.parse``: the caller refuses such a notebook
+        unrun, and parsing megabytes of code would only cost the grader's time.
 
     Returns
     -------
@@ -292,8 +303,32 @@ def parse_notebook(data: bytes, max_cells: int = MAX_CELLS):
     except Exception as exc:  # noqa: BLE001 - any malformed notebook
         raise Refused("not_a_notebook", "the file is not a readable notebook "
                       f"({type(exc).__name__})") from None
-    _check_code_is_readable(nb)
+    if max_code_chars is None or sum(map(len, code_sources(nb))) <= max_code_chars:
+        _check_code_is_readable(nb)
     return nb
+
+
+def code_sources(nb) -> list[str]:
+    """The source of every code cell that holds more than white space, in order.
+
+    Parameters
+    ----------
+    nb : dict
+        A parsed notebook (version 4).
+
+    Returns
+    -------
+    list of str
+    """
+    sources = []
+    for cell in nb.get("cells", []):
+        if isinstance(cell, dict) and cell.get("cell_type") == "code":
+            src = cell.get("source", "")
+            if isinstance(src, list):
+                src = "".join(s for s in src if isinstance(s, str))
+            if isinstance(src, str) and src.strip():
+                sources.append(src)
+    return sources
 
 
 def _check_code_is_readable(nb) -> None:

@@ -431,22 +431,10 @@ def _request(question) -> str:
 
 def _read_notebook(data: bytes, result: SubmissionResult):
     try:
-        return intake.parse_notebook(data)
+        return intake.parse_notebook(data, max_code_chars=MAX_CODE_CHARS)
     except intake.Refused as exc:
         result.flag(exc.status, str(exc))
         return None
-
-
-def _code_cells(nb) -> list[str]:
-    sources = []
-    for cell in nb.get("cells", []):
-        if isinstance(cell, dict) and cell.get("cell_type") == "code":
-            src = cell.get("source", "")
-            if isinstance(src, list):
-                src = "".join(s for s in src if isinstance(s, str))
-            if isinstance(src, str) and src.strip():
-                sources.append(src)
-    return sources
 
 
 def _claimed_exercise(nb) -> str | None:
@@ -520,7 +508,7 @@ def _grade(path: Path, data: bytes, result: SubmissionResult, exercises, exercis
     if not runnable:
         result.questions = zero_scores(chosen, "the notebook belongs to another exercise")
         return
-    cells = _code_cells(nb)
+    cells = intake.code_sources(nb)
     if not cells:
         result.flag("empty_notebook", "the notebook has no code")
         result.questions = zero_scores(chosen, "the notebook has no code")
