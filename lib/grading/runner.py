@@ -75,6 +75,10 @@ STATUSES = (
 
 MAX_DISPLAYS = 20
 INTERRUPT_GRACE = 3.0
+READY_ASK_EVERY = 1.0
+"""Seconds between two ``kernel_info`` requests while a kernel starts."""
+READY_POLL_MS = 50
+"""Milliseconds each wait for a message lasts while a kernel starts."""
 RCV_QUEUE = 32
 """Messages each of the grader's sockets queues at most (ZeroMQ's ``RCVHWM``)."""
 MESSAGE_SLACK = 256 * 1024
@@ -226,7 +230,40 @@ class _Kernel:
                     self.kc.control_channel)
         self.monitors = [ch.socket.get_monitor_socket(zmq.EVENT_DISCONNECTED) for ch in channels]
         self.kc.start_channels()
-        await self.kc.wait_for_ready(timeout=timeout)
+        await self._ready(timeout)
+
+    async def _ready(self, timeout: float) -> None:
+        """Wait until the kernel answers ``kernel_info`` on shell and has been heard on iopub.
+
+        A message on iopub (ipykernel's welcome to a new subscriber, or the status of a
+        request) shows that the grader's subscription is in place, so no output of the first
+        cell is lost. ``kernel_info`` is asked again every second until both have come (and
+        the kernel is checked alive as often), and there is no wait once they have, unlike
+        ``wait_for_ready``, which always waits for 0.2 s of silence on iopub at the end.
+
+        Raises
+        ------
+        RuntimeError
+            If the kernel exits first, or ``timeout`` seconds pass.
+        """
+        deadline = time.monotonic() + timeout
+        shell, iopub = self.kc.shell_channel, self.kc.iopub_channel
+        replied = heard = False
+        ask_again = 0.0
+        while not (replied and heard):
+            now = time.monotonic()
+            if now >= deadline:
+                raise RuntimeError(f"the kernel did not answer within {timeout:g} s")
+            if now >= ask_again:
+                if not await self.km.is_alive():
+                    raise RuntimeError("the kernel exited before it answered")
+                self.kc.kernel_info()
+                ask_again = now + READY_ASK_EVERY
+            if not replied and await shell.socket.poll(READY_POLL_MS):
+                replied = (await shell.get_msg(timeout=0))["msg_type"] == "kernel_info_reply"
+            if not heard and await iopub.socket.poll(READY_POLL_MS if replied else 0):
+                await iopub.get_msg(timeout=0)
+                heard = True
 
     def interrupt(self) -> None:
         """Send SIGINT to the kernel process itself (not to the sandbox around it)."""
