@@ -52,7 +52,7 @@ from pathlib import Path
 from . import cgroups, seccomp, workdirs
 from .uids import UID_BASE, UidLease, kill_uid
 
-__all__ = ["Limits", "ISOLATION_MODES", "Isolation", "choose_isolation", "KernelJail",
+__all__ = ["Limits", "ISOLATION_MODES", "Isolation", "choose_isolation", "KernelJail", "launcher",
            "UID_BASE", "BLOCKED_MARKER", "stub_package", "interpreter"]
 
 ISOLATION_MODES = ("auto", "require", "limits-only")
@@ -299,6 +299,15 @@ os.execvpe(argv[0], argv, cfg["env"])
 then ``exec`` of the sandbox or the kernel."""
 
 
+def launcher(cfg: dict) -> list[str]:
+    """The command that runs :data:`_LAUNCHER` with ``cfg``, followed by what it ``exec``s.
+
+    It needs only the standard library, so Python starts isolated and without ``site``
+    (``-I -S``): no ``.pth`` file of the environment runs, which saves most of its start.
+    """
+    return [interpreter(), "-I", "-S", "-c", _LAUNCHER, json.dumps(cfg)]
+
+
 def _rlimits(limits: Limits, dedicated_uid: bool) -> dict[str, int]:
     nproc = limits.processes if dedicated_uid else _own_processes() + limits.processes
     return {
@@ -389,7 +398,6 @@ def _sealed_command(home: Path, ipc: Path, stub: Path, limits: Limits, uid: int 
                     kernel_argv: list[str], cgroup: list[str] = ()) -> list[str]:
     env = kernel_env(ipc)
     rlimits = _rlimits(limits, uid is not None)
-    python = interpreter()
     filtered = not seccomp.seccomp_available()
     outer = {"limits": rlimits, "uid": None, "env": env, "cgroup": list(cgroup),
              "seccomp": str(seccomp.filter_file()) if filtered else None}
@@ -401,8 +409,8 @@ def _sealed_command(home: Path, ipc: Path, stub: Path, limits: Limits, uid: int 
         # the kernel's own user, by the launcher inside the sandbox.
         outer["limits"] = {k: v for k, v in rlimits.items() if k != "RLIMIT_NPROC"}
         nproc = {"RLIMIT_NPROC": rlimits["RLIMIT_NPROC"]}
-        inner = [python, "-c", _LAUNCHER, json.dumps({"limits": nproc, "uid": uid, "env": env})]
-    return [python, "-c", _LAUNCHER, json.dumps(outer),
+        inner = launcher({"limits": nproc, "uid": uid, "env": env})
+    return [*launcher(outer),
             *_bwrap_args(home, ipc, stub, uid is not None, limits.disk, filtered), *inner,
             *kernel_argv]
 
@@ -455,7 +463,7 @@ def _uid_can_run_python() -> bool:
     lease = UidLease()
     cfg = {"limits": {}, "uid": lease.uid, "env": {"PATH": "/usr/bin:/bin", "HOME": "/"}}
     try:
-        proc = subprocess.run([interpreter(), "-c", _LAUNCHER, json.dumps(cfg), interpreter(),
+        proc = subprocess.run([*launcher(cfg), interpreter(),
                                "-c", "import numpy, ipykernel"], capture_output=True, timeout=60,
                               cwd="/")
     except (OSError, subprocess.TimeoutExpired):
@@ -578,7 +586,7 @@ class KernelJail:
                    MPLCONFIGDIR=str(self.home / ".matplotlib"), IPYTHONDIR=str(self.home / ".ipython"))
         cfg = {"limits": _rlimits(self.limits, self.uid is not None), "uid": self.uid, "env": env,
                "cgroup": group}
-        return [interpreter(), "-c", _LAUNCHER, json.dumps(cfg), *kernel_argv]
+        return [*launcher(cfg), *kernel_argv]
 
     def disk_used(self) -> int:
         """Bytes in the files the kernel can write on disk (its folders outside any tmpfs)."""
