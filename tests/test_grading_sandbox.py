@@ -301,7 +301,8 @@ def batch(tmp_path_factory, listener):
     by_name = dict(zip(paths, results, strict=True))
     csv_path = write_reports(results, out)
     written = csv_path.read_bytes()
-    time.sleep(6)  # longer than the daemon would wait before rewriting the results
+    # until 6 s after the daemon's kernel was gone: longer than it waits (4 s) before rewriting
+    time.sleep(max(0.0, by_name["daemon"].ran[1] + 6 - time.monotonic()))
     state = {
         "after": {name: _sha(p) for name, p in paths.items()},
         "csv_unchanged": csv_path.read_bytes() == written,
