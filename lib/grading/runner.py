@@ -75,6 +75,10 @@ STATUSES = (
 
 MAX_DISPLAYS = 20
 INTERRUPT_GRACE = 3.0
+READY_ASK_EVERY = 1.0
+"""Seconds between two ``kernel_info`` requests while a kernel starts."""
+READY_POLL_MS = 50
+"""Milliseconds each wait for a message lasts while a kernel starts."""
 RCV_QUEUE = 32
 """Messages each of the grader's sockets queues at most (ZeroMQ's ``RCVHWM``)."""
 MESSAGE_SLACK = 256 * 1024
@@ -103,6 +107,9 @@ class SubmissionResult:
     seconds: float = 0.0
     isolation: str = ""
     leftovers: int = 0
+    ran: tuple[float, float] | None = None
+    """``time.monotonic()`` when its grading began and ended: every process of its kernel was
+    started and killed in between (None when unknown)."""
 
     @property
     def total(self) -> float:
@@ -223,7 +230,40 @@ class _Kernel:
                     self.kc.control_channel)
         self.monitors = [ch.socket.get_monitor_socket(zmq.EVENT_DISCONNECTED) for ch in channels]
         self.kc.start_channels()
-        await self.kc.wait_for_ready(timeout=timeout)
+        await self._ready(timeout)
+
+    async def _ready(self, timeout: float) -> None:
+        """Wait until the kernel answers ``kernel_info`` on shell and has been heard on iopub.
+
+        A message on iopub (ipykernel's welcome to a new subscriber, or the status of a
+        request) shows that the grader's subscription is in place, so no output of the first
+        cell is lost. ``kernel_info`` is asked again every second until both have come (and
+        the kernel is checked alive as often), and there is no wait once they have, unlike
+        ``wait_for_ready``, which always waits for 0.2 s of silence on iopub at the end.
+
+        Raises
+        ------
+        RuntimeError
+            If the kernel exits first, or ``timeout`` seconds pass.
+        """
+        deadline = time.monotonic() + timeout
+        shell, iopub = self.kc.shell_channel, self.kc.iopub_channel
+        replied = heard = False
+        ask_again = 0.0
+        while not (replied and heard):
+            now = time.monotonic()
+            if now >= deadline:
+                raise RuntimeError(f"the kernel did not answer within {timeout:g} s")
+            if now >= ask_again:
+                if not await self.km.is_alive():
+                    raise RuntimeError("the kernel exited before it answered")
+                self.kc.kernel_info()
+                ask_again = now + READY_ASK_EVERY
+            if not replied and await shell.socket.poll(READY_POLL_MS):
+                replied = (await shell.get_msg(timeout=0))["msg_type"] == "kernel_info_reply"
+            if not heard and await iopub.socket.poll(READY_POLL_MS if replied else 0):
+                await iopub.get_msg(timeout=0)
+                heard = True
 
     def interrupt(self) -> None:
         """Send SIGINT to the kernel process itself (not to the sandbox around it)."""
@@ -428,22 +468,10 @@ def _request(question) -> str:
 
 def _read_notebook(data: bytes, result: SubmissionResult):
     try:
-        return intake.parse_notebook(data)
+        return intake.parse_notebook(data, max_code_chars=MAX_CODE_CHARS)
     except intake.Refused as exc:
         result.flag(exc.status, str(exc))
         return None
-
-
-def _code_cells(nb) -> list[str]:
-    sources = []
-    for cell in nb.get("cells", []):
-        if isinstance(cell, dict) and cell.get("cell_type") == "code":
-            src = cell.get("source", "")
-            if isinstance(src, list):
-                src = "".join(s for s in src if isinstance(s, str))
-            if isinstance(src, str) and src.strip():
-                sources.append(src)
-    return sources
 
 
 def _claimed_exercise(nb) -> str | None:
@@ -517,7 +545,7 @@ def _grade(path: Path, data: bytes, result: SubmissionResult, exercises, exercis
     if not runnable:
         result.questions = zero_scores(chosen, "the notebook belongs to another exercise")
         return
-    cells = _code_cells(nb)
+    cells = intake.code_sources(nb)
     if not cells:
         result.flag("empty_notebook", "the notebook has no code")
         result.questions = zero_scores(chosen, "the notebook has no code")
@@ -677,7 +705,8 @@ def grade_submission(path, exercises: dict[str, Exercise], *, exercise: str | No
         result.flag("grader_error", f"the grader failed on this file: {type(exc).__name__}: {exc}")
         if result.exercise is not None and not result.questions:
             result.questions = zero_scores(exercises[result.exercise], "grader error")
-    result.seconds = time.monotonic() - start
+    end = time.monotonic()
+    result.seconds, result.ran = end - start, (start, end)
     return result
 
 
@@ -692,17 +721,31 @@ FLAGGING = ("output_limit", "memory_limit", "process_limit", "disk_limit", "bad_
 """Statuses of a submission that may have slowed the others of its batch."""
 SLOWED = ("timeout", "submission_timeout", "kernel_died")
 """Statuses that another submission's load may have caused."""
+AFTERMATH = 2.0
+"""Seconds after a flagged submission's processes are gone during which it still counts as
+running beside the others (the memory and caches it emptied are being filled again)."""
+
+
+def _beside(a: SubmissionResult, b: SubmissionResult) -> bool:
+    """``a`` and ``b`` were graded at the same time (:data:`AFTERMATH` after ``b`` included);
+    when either time is unknown, they may have been."""
+    if a.ran is None or b.ran is None:
+        return True
+    return a.ran[0] < b.ran[1] + AFTERMATH and b.ran[0] < a.ran[1]
 
 
 def _grade_again_alone(results, paths, contents, exercises, **options) -> None:
-    """Fairness under load: when a batch held a submission that hit a limit or left processes
-    running, grade again, one at a time, every other one that timed out or whose kernel died,
-    and keep the second grading (which says so)."""
-    flagged = {i for i, r in enumerate(results) if r.status in FLAGGING or r.leftovers}
+    """Fairness under load: grade again, one at a time, every submission that timed out or
+    whose kernel died while another one that hit a limit or left processes running was being
+    graded, and keep the second grading (which says so). One that ended before the flagged
+    one began, or began after it ended, ran beside nothing that could have slowed it."""
+    flagged = [r for r in results if r.status in FLAGGING or r.leftovers]
     if not flagged:
         return
     for i, r in enumerate(results):
         if r.status not in SLOWED or r.leftovers:  # its own processes, not another's
+            continue
+        if not any(_beside(r, f) for f in flagged if f is not r):
             continue
         again = grade_submission(paths[i], exercises, data=contents[i], **options)
         again.messages.insert(0, f"graded again alone: in the batch it ended as {r.status!r} "
