@@ -26,8 +26,9 @@ REPOSITORY_URL := $(shell sed -n '/^repository:/,/^[^ ]/s/^  url: *//p' _config.
 REPOSITORY_BRANCH := $(shell sed -n '/^repository:/,/^[^ ]/s/^  branch: *//p' _config.yml)
 # make test prints the 25 slowest tests and the seconds of each group (tests/conftest.py), and
 # keeps that report in $(BUILD)/test-times.txt; TEST_FLAGS passes more pytest options.
-# TEST_WORKERS is how many pytest-xdist workers share the tests (tests/conftest.py groups them).
-TEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
+# TEST_WORKERS is how many pytest-xdist workers share the tests (tests/conftest.py groups them):
+# one per core; one more made the suite 4 % faster on 2 cores but starved the grader's time limits.
+TEST_WORKERS ?= $(shell nproc)
 TEST_FLAGS ?=
 # The fast inner loop: every test but the slow groups that tests/conftest.py marks.
 UNIT_MARKS := not (book or browser or grader or notebooks or lab or bench)
