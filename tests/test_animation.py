@@ -425,17 +425,23 @@ def _full_drawings(player) -> list[bytes]:
     return frames
 
 
-@pytest.mark.parametrize("kind", list(PLAYERS))
-def test_each_frame_drawn_in_layers_is_the_whole_figure_drawn_pixel_for_pixel(kind):
-    """The layered frames are drawn in one pass as the player's HTML draws them (no full drawing in
-    between that could leave its state behind), then compared with full drawings, byte for byte."""
-    player = PLAYERS[kind]()
+def _frames_in_layers(player):
+    """Every frame of ``player`` drawn in layers in one pass, as its HTML draws them, and the layers."""
     player.draw(0)
     layers = animation._Layers(player.figure, animation._flat_artists(player.artists), player.dpi)
     layered = []
     for k in range(player.n_frames):
         player.draw(k)
         layered.append(layers.frame())
+    return layers, layered
+
+
+@pytest.mark.parametrize("kind", list(PLAYERS))
+def test_each_frame_drawn_in_layers_is_the_whole_figure_drawn_pixel_for_pixel(kind):
+    """The layered frames are drawn in one pass as the player's HTML draws them (no full drawing in
+    between that could leave its state behind), then compared with full drawings, byte for byte."""
+    player = PLAYERS[kind]()
+    layers, layered = _frames_in_layers(player)
     assert layers.full_draws == 0, "the layers fell back to full drawings, so this test would check nothing"
     assert any(part for part in layers.background), "nothing was drawn once"
     full = _full_drawings(player)
@@ -491,11 +497,6 @@ def _two_axes_player(draw_more):
 )
 def test_a_frame_whose_background_would_not_hold_is_drawn_whole(change):
     player = _two_axes_player(change)
-    player.draw(0)
-    layers = animation._Layers(player.figure, animation._flat_artists(player.artists), player.dpi)
-    layered = []
-    for k in range(player.n_frames):
-        player.draw(k)
-        layered.append(layers.frame())
+    layers, layered = _frames_in_layers(player)
     assert layers.full_draws >= 1
     assert layered == _full_drawings(_two_axes_player(change))

@@ -50,6 +50,21 @@ S, A, H = 3, 2, 2
 GAMMA = 0.8
 
 
+def _random_problem(n_s: int, n_a: int, gamma: float, seed: int, family: str):
+    """A random MDP, a policy of ``family`` on it and its parameters, drawn from ``seed``; and the
+    generator, to draw more."""
+    rng = np.random.default_rng(seed)
+    mdp = random_mdp(rng, n_s, n_a, gamma=gamma)
+    if family == "softmax":
+        policy, theta = SoftmaxPolicy(n_s, n_a), 2 * rng.standard_normal((n_s, n_a))
+    elif family == "neural":
+        policy = NeuralSoftmaxPolicy(rng.standard_normal((n_s, 2)), n_a, hidden=3)
+        theta = rng.standard_normal(policy.shape)
+    else:
+        policy, theta = DirectPolicy(n_s, n_a), rng.dirichlet(np.ones(n_a) * 2, size=n_s) * 0.9 + 0.1 / n_a
+    return rng, mdp, policy, theta
+
+
 def _policy(kind: str, rng: np.random.Generator):
     if kind == "direct":
         policy = DirectPolicy(S, A)
@@ -118,15 +133,7 @@ def test_exact_gradient_of_direct_policy_is_sum_of_discounted_occupancy_times_q(
     st.sampled_from(["softmax", "neural", "direct"]),
 )
 def test_exact_gradient_equals_finite_differences_on_random_problems(n_s, n_a, horizon, gamma, seed, family):
-    rng = np.random.default_rng(seed)
-    mdp = random_mdp(rng, n_s, n_a, gamma=gamma)
-    if family == "softmax":
-        policy, theta = SoftmaxPolicy(n_s, n_a), 2 * rng.standard_normal((n_s, n_a))
-    elif family == "neural":
-        policy = NeuralSoftmaxPolicy(rng.standard_normal((n_s, 2)), n_a, hidden=3)
-        theta = rng.standard_normal(policy.shape)
-    else:
-        policy, theta = DirectPolicy(n_s, n_a), rng.dirichlet(np.ones(n_a) * 2, size=n_s) * 0.9 + 0.1 / n_a
+    rng, mdp, policy, theta = _random_problem(n_s, n_a, gamma, seed, family)
     grad = exact_policy_gradient(mdp, policy, theta, horizon)
     assert grad.shape == policy.shape and np.all(np.isfinite(grad))
 
@@ -522,15 +529,7 @@ def test_exact_gradient_is_the_formula_of_its_docstring_from_the_public_function
     from lib.mdp import discounted_values, discounted_visits, policy_values, state_distributions
     from lib.policies import _grad_prob_by_scores
 
-    rng = np.random.default_rng(seed)
-    mdp = random_mdp(rng, n_s, n_a, gamma=gamma)
-    if family == "softmax":
-        policy, theta = SoftmaxPolicy(n_s, n_a), 2 * rng.standard_normal((n_s, n_a))
-    elif family == "neural":
-        policy = NeuralSoftmaxPolicy(rng.standard_normal((n_s, 2)), n_a, hidden=3)
-        theta = rng.standard_normal(policy.shape)
-    else:
-        policy, theta = DirectPolicy(n_s, n_a), rng.dirichlet(np.ones(n_a) * 2, size=n_s) * 0.9 + 0.1 / n_a
+    rng, mdp, policy, theta = _random_problem(n_s, n_a, gamma, seed, family)
     if horizon is None:
         M = discounted_visits(mdp, policy, theta)[:, None] * discounted_values(mdp, policy, theta)[1]
     else:
