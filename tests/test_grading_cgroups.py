@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -26,6 +27,18 @@ def group():
     yield g
     g.kill()
     g.remove()
+
+
+def test_a_graders_kernels_weigh_as_many_processes_as_it_runs_kernels(group):
+    if LAYOUT.version == 2:
+        parent, name, unit = LAYOUT.parents[0], "cpu.weight", 100
+        if not (parent / name).exists():
+            pytest.skip("the cpu controller is not enabled for the grader's groups here")
+    else:
+        parent, name, unit = LAYOUT.parents[cgroups.V1_CONTROLLERS.index("cpu")], "cpu.shares", cgroups.CPU_SHARE
+    assert cgroups.KERNELS_WEIGHED == (os.cpu_count() or 1) + 1
+    assert int((parent / name).read_text()) == unit * cgroups.KERNELS_WEIGHED
+    assert int((group.dirs[-1] / name).read_text()) == unit
 
 
 MEMFDS = """

@@ -29,12 +29,21 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-__all__ = ["CgroupLayout", "SubmissionCgroup", "cgroup_support", "CPU_SHARE"]
+__all__ = ["CgroupLayout", "SubmissionCgroup", "cgroup_support", "CPU_SHARE", "KERNELS_WEIGHED"]
 
 ROOT = Path("/sys/fs/cgroup")
 V1_CONTROLLERS = ("memory", "pids", "cpu")
 CPU_SHARE = 1024
 """Each submission's CPU share (v1 ``cpu.shares``; v2 ``cpu.weight`` 100): all equal."""
+KERNELS_WEIGHED = (os.cpu_count() or 1) + 1
+"""How many ordinary processes a grader's groups weigh together (the default number of workers).
+
+The kernels' groups sit in one folder per grader, and the kernel divides the CPU between that
+folder and each of the other processes of the machine. At the weight of a single process, a
+grader's kernels would share one process's time while a browser or a build runs beside them,
+and honest submissions would run into their time limits; at this weight each kernel gets what
+it would get as a process of its own.
+"""
 
 
 @dataclass(frozen=True)
@@ -97,6 +106,10 @@ def _try_layout(version: int, roots: tuple[Path, ...]) -> CgroupLayout:
         p.mkdir(exist_ok=True)
     if version == 2:
         (parents[0] / "cgroup.subtree_control").write_text("+memory +pids +cpu\n")
+        if (parents[0] / "cpu.weight").exists():
+            _write(parents[0] / "cpu.weight", 100 * KERNELS_WEIGHED)
+    else:
+        _write(parents[V1_CONTROLLERS.index("cpu")] / "cpu.shares", CPU_SHARE * KERNELS_WEIGHED)
     return CgroupLayout(version, parents)
 
 
