@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -101,12 +102,24 @@ def test_kill_empties_the_group_of_a_double_forked_daemon(group):
     subprocess.Popen(["sh", "-c", f"echo $$ > {group.procs_files[0]}; "
                       + "; ".join(f"echo $$ > {p}" for p in group.procs_files[1:])
                       + "; (setsid sh -c 'sleep 300 & sleep 300' &); sleep 300"])
-    for _ in range(500):
-        if len(group.pids()) >= 3:
+    for _ in range(500):  # the three sleeps: the transient subshell that forks the daemon is gone by then
+        if len(_sleeping(group)) >= 3:
             break
         time.sleep(0.01)
-    assert len(group.pids()) >= 3
+    assert len(_sleeping(group)) >= 3
     assert group.kill() >= 3 and group.pids() == set()
+
+
+def _sleeping(group) -> set[int]:
+    """The processes of ``group`` that run ``sleep``."""
+    found = set()
+    for pid in group.pids():
+        try:
+            if Path(f"/proc/{pid}/comm").read_text().strip() == "sleep":
+                found.add(pid)
+        except OSError:
+            pass
+    return found
 
 
 def test_a_crashed_graders_groups_are_removed(tmp_path):
