@@ -10,8 +10,9 @@ at the head of every page, the page number at its foot, numbered through the who
 ``_ext/static/book_html.css`` holds the print styles (no buttons, toggles, sidebars or search
 field; hidden code cells print their output only; short blocks kept whole, marked by
 ``_ext/static/book_print.js``). pypdf then puts a table of contents with the page numbers in
-front, joins the chapters and adds bookmarks: one per chapter, one per section below it. The
-PDF opens with the bookmarks shown.
+front, joins the chapters and adds bookmarks: one per chapter, one per section below it (found
+in the text of the pages, which Poppler's ``pdftotext`` reads, so ``make pdf`` needs poppler-utils).
+The PDF opens with the bookmarks shown.
 
 Chromium numbers the pages of each print from one, so a chapter that starts on page ``n`` is
 printed after ``n - 1`` empty pages put in front of it, and only its own pages are kept
@@ -41,6 +42,7 @@ from browser_utils import (
     toc_docnames,
     wait_for_images,
 )
+from pdf_pages import page_texts
 
 #: A4 in inches, and the margins in centimetres (head and foot hold the header and footer).
 PAPER_INCHES = (8.27, 11.69)
@@ -236,21 +238,32 @@ def book_title(book_root: Path = BOOK_ROOT) -> str:
     return str(config.get("title", ""))
 
 
+def print_chapter(driver, docname: str, book: str, first_page: int) -> Chapter:
+    """Print the page of ``docname`` that the browser shows, typeset, its pages numbered from ``first_page``."""
+    chapter = Chapter(docname, heading(driver) or driver.title, sections=driver.execute_script(_SECTIONS))
+    chapter.first_page = first_page
+    chapter.pdf = print_to_pdf(driver, book, chapter.title, first_page)
+    return chapter
+
+
 def print_chapters(driver, base_url: str, docnames: list[str], book: str, first_page: int) -> list[Chapter]:
     """Open and print every page of ``docnames`` in order, numbering pages from ``first_page``."""
     chapters = []
     number = first_page
     for docname in docnames:
-        state = open_page(driver, f"{base_url}{docname}.html")
-        if state.get("mathjax") == "timeout" or "error" in state:
-            raise RuntimeError(f"{docname}: MathJax did not finish typesetting: {state}")
-        wait_for_images(driver)
-        chapter = Chapter(docname, heading(driver) or driver.title, sections=driver.execute_script(_SECTIONS))
-        chapter.first_page = number
-        chapter.pdf = print_to_pdf(driver, book, chapter.title, number)
+        open_typeset(driver, f"{base_url}{docname}.html")
+        chapter = print_chapter(driver, docname, book, number)
         number += chapter.page_count
         chapters.append(chapter)
     return chapters
+
+
+def open_typeset(driver, url: str) -> None:
+    """Open ``url`` and wait until MathJax has typeset it and its images have loaded."""
+    state = open_page(driver, url)
+    if state.get("mathjax") == "timeout" or "error" in state:
+        raise RuntimeError(f"{url}: MathJax did not finish typesetting: {state}")
+    wait_for_images(driver)
 
 
 def renumber(driver, base_url: str, chapters: list[Chapter], book: str, first_page: int) -> None:
@@ -270,21 +283,25 @@ def join(contents: bytes, chapters: list[Chapter], book: str, out: Path) -> list
     Returns
     -------
     list of str
-        pypdf's text of every page written, in order (read once, for the section bookmarks).
+        The text of every page written, in order (:func:`pdf_pages.page_texts`; read once, for
+        the section bookmarks).
     """
     from pypdf import PdfReader, PdfWriter
 
     writer = PdfWriter()
     writer.append(PdfReader(io.BytesIO(contents)))
     writer.add_outline_item(title="Contents", page_number=0)
-    texts = [page.extract_text() or "" for page in writer.pages]
+    texts = page_texts(contents)
     for chapter in chapters:
         start = len(writer.pages)
         writer.append(PdfReader(io.BytesIO(chapter.pdf)))
-        page_texts = [page.extract_text() or "" for page in writer.pages[start:]]
-        texts += page_texts
+        chapter_texts = page_texts(chapter.pdf)
+        if len(chapter_texts) != len(writer.pages) - start:
+            raise RuntimeError(f"{chapter.docname}: pdftotext read {len(chapter_texts)} pages of "
+                               f"{len(writer.pages) - start}")
+        texts += chapter_texts
         parent = writer.add_outline_item(title=chapter.title, page_number=start)
-        for title, page in zip(chapter.sections, section_pages(page_texts, chapter.sections), strict=True):
+        for title, page in zip(chapter.sections, section_pages(chapter_texts, chapter.sections), strict=True):
             if page is not None:
                 writer.add_outline_item(title=title, page_number=start + page, parent=parent)
     writer.add_metadata({"/Title": book})
@@ -306,23 +323,35 @@ def print_book(
         Each printed page of the book, with the number of its first PDF page (counting the
         contents' pages, from 1).
     texts : list of str
-        pypdf's text of every page of the PDF, in order.
+        The text of every page of the PDF, in order.
     """
     book = book_title(book_root)
     chapters = print_chapters(driver, base_url, docnames, book, first_page=2)
-    by_name = {c.docname: c for c in chapters}
-    parts = [(caption, [by_name[d] for d in names if d in by_name]) for caption, names in toc_parts(book_root)]
-    contents = print_contents(driver, book, parts)
+    front = print_front(driver, base_url, chapters, book_root)
+    return chapters, join(front, chapters, book, out)
+
+
+def print_front(driver, base_url: str, chapters: list[Chapter], book_root: Path = BOOK_ROOT) -> bytes:
+    """The contents of ``chapters`` (printed from page 2 on), as a PDF to put in front of them.
+
+    If the contents take more than one page, the chapters are opened and printed again in place,
+    numbered after them, and the contents printed anew.
+    """
     from pypdf import PdfReader
 
-    length = len(PdfReader(io.BytesIO(contents)).pages)
-    if length != 1:
-        renumber(driver, base_url, chapters, book, first_page=length + 1)
+    book = book_title(book_root)
+
+    def contents() -> bytes:
         by_name = {c.docname: c for c in chapters}
         parts = [(caption, [by_name[d] for d in names if d in by_name]) for caption, names in toc_parts(book_root)]
-        contents = print_contents(driver, book, parts)
-    texts = join(contents, chapters, book, out)
-    return chapters, texts
+        return print_contents(driver, book, parts)
+
+    front = contents()
+    length = len(PdfReader(io.BytesIO(front)).pages)
+    if length != 1:
+        renumber(driver, base_url, chapters, book, first_page=length + 1)
+        front = contents()
+    return front
 
 
 def book_pdf(html_dir: Path, out: Path, book_root: Path = BOOK_ROOT) -> int:

@@ -21,8 +21,10 @@ import os
 import re
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pytest
 from browser_utils import BOOK_ROOT, DESKTOP, PHONE, heading, open_page, resize, wait_for_images
@@ -252,13 +254,16 @@ def screenshot_name(page: str) -> str:
 _VISITS: dict[tuple[str, str], PageReport] = {}
 
 
-def visit(driver, base_url: str, html_dir: Path, page: str) -> PageReport:
+def visit(driver, base_url: str, html_dir: Path, page: str,
+          at_desktop: Callable[[Any], None] | None = None) -> PageReport:
     """Visit ``page`` (a path below ``html_dir``, served at ``base_url``) once per session.
 
     The page is loaded at the desktop width and typeset, probed, shot, its toggles opened and
-    closed and axe run over it; then the window is narrowed to a phone's width (MathJax
+    closed and axe run over it; ``at_desktop(driver)`` is called then, on the page as it stands
+    (the book's printer prints it); then the window is narrowed to a phone's width (MathJax
     re-breaks the formulas, :func:`browser_utils.resize`), the page probed and shot again.
-    The browser is left on a blank page at the desktop width.
+    The browser is left on a blank page at the desktop width. ``at_desktop`` is called only on
+    the first visit of the page in the session.
 
     Returns
     -------
@@ -267,11 +272,11 @@ def visit(driver, base_url: str, html_dir: Path, page: str) -> PageReport:
     """
     key = (str(Path(html_dir).resolve()), page)
     if key not in _VISITS:
-        _VISITS[key] = _visit(driver, base_url + page, page)
+        _VISITS[key] = _visit(driver, base_url + page, page, at_desktop)
     return _VISITS[key]
 
 
-def _visit(driver, url: str, page: str) -> PageReport:
+def _visit(driver, url: str, page: str, at_desktop: Callable[[Any], None] | None) -> PageReport:
     report = PageReport(page)
     seconds = report.seconds
     severe(driver)
@@ -300,6 +305,10 @@ def _visit(driver, url: str, page: str) -> PageReport:
     driver.execute_script(axe_source())
     report.axe = driver.execute_async_script(_AXE_RUN)
     seconds["axe"] += time.perf_counter() - started
+    if at_desktop is not None:
+        started = time.perf_counter()
+        at_desktop(driver)
+        seconds["print"] += time.perf_counter() - started
     started = time.perf_counter()
     resize(driver, PHONE)
     report.too_wide["phone"] = driver.execute_script(_TOO_WIDE)

@@ -1,4 +1,6 @@
-"""Measure a printed PDF page by page, from images of its pages.
+"""Read a printed PDF page by page: its text, and measures from images of its pages.
+
+Poppler's ``pdftotext`` reads the text of every page (:func:`page_texts`).
 
 Poppler's ``pdftoppm`` (Debian's ``poppler-utils``) renders every page to a grey-scale image;
 each page is then read as rows of pixels inside its content area (the page less its margins,
@@ -33,6 +35,7 @@ PAPER = 250
 #: (a line of text is about 0.5 cm high).
 VERTICAL_LINE_CM = 1.0
 PDFTOPPM = shutil.which("pdftoppm") or "/usr/bin/pdftoppm"
+PDFTOTEXT = shutil.which("pdftotext") or "/usr/bin/pdftotext"
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,21 @@ class PageLayout:
     def fullness(self) -> float:
         """The used part of the content area's height, from 0 (blank) to 1."""
         return self.used_height / self.content_height
+
+
+def page_texts(pdf: bytes) -> list[str]:
+    """The text of every page of ``pdf`` (the file's bytes), in page order, as Poppler's ``pdftotext`` reads it.
+
+    Its ``-layout`` mode keeps each page's lines from top to bottom as they are printed, so that a
+    page's text ends with its footer.
+    """
+    if not Path(PDFTOTEXT).exists():
+        raise RuntimeError("pdftotext not found: install Debian's poppler-utils (make test does this)")
+    proc = subprocess.run([PDFTOTEXT, "-layout", "-enc", "UTF-8", "-", "-"], input=pdf, capture_output=True, check=True)
+    pages = proc.stdout.decode("utf-8").split("\f")
+    if pages[-1].strip():
+        raise RuntimeError(f"pdftotext ended its output with text after the last page break: {pages[-1][:80]!r}")
+    return pages[:-1]
 
 
 def render(pdf: Path, dpi: int, out_dir: Path) -> list[Path]:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from book_pdf import MARGINS_CM, print_book
+from book_pdf import MARGINS_CM, Chapter, book_title, join, print_chapter, print_chapters, print_front
 from book_visit import SCREENSHOTS, PageReport, screenshot_name, severe, visit
 from browser_utils import (
     DESKTOP,
@@ -48,16 +48,52 @@ def browser():
     driver.quit()
 
 
+class _Printer:
+    """Prints each page of the table of contents as its visit leaves it at the desktop width.
+
+    The pages must be visited in the order of the table of contents: each is numbered on from
+    the page before (:func:`book_pdf.print_chapter`), the first from page 2, after the contents.
+    """
+
+    def __init__(self, book: str) -> None:
+        self.book = book
+        self.chapters: list[Chapter] = []
+
+    def at_desktop(self, docname: str):
+        def print_page(driver) -> None:
+            last = self.chapters[-1] if self.chapters else None
+            number = last.first_page + last.page_count if last else 2
+            self.chapters.append(print_chapter(driver, docname, self.book, number))
+
+        return print_page
+
+
+def _in_reading_order(pages: list[str], docnames: list[str]) -> list[str]:
+    """The pages of the table of contents in its order, then the others in theirs."""
+    toc = [f"{d}.html" for d in docnames if f"{d}.html" in pages]
+    return toc + [p for p in pages if p not in toc]
+
+
 @pytest.fixture(scope="session")
-def reports(built_book, book_url, browser, summary, printing) -> dict[str, PageReport]:
+def visits(built_book, book_url, browser, summary, tmp_path_factory):
     """Visit every built page once (:func:`book_visit.visit`) and record everything the tests
     below and those of the animated figures (``test_browser_animation.py``) judge.
 
-    The PDF is printed meanwhile, in a browser of its own (``printing``).
+    The book's PDF is printed on the way: each page of the table of contents as its visit
+    leaves it at the desktop width, so that no page is opened and typeset twice; then the
+    contents. The PDF is written and its text and page images read in a thread (``printing``),
+    while the tests go on.
     """
     pages = built_pages(built_book.html)
     assert pages, "the build produced no pages"
-    found = {page: visit(browser, book_url, built_book.html, page) for page in pages}
+    printer = _Printer(book_title())
+    docnames = set(built_book.docnames)
+    found = {}
+    for page in _in_reading_order(pages, built_book.docnames):
+        docname = page.removesuffix(".html")
+        at_desktop = printer.at_desktop(docname) if docname in docnames else None
+        found[page] = visit(browser, book_url, built_book.html, page, at_desktop)
+    found = {page: found[page] for page in pages}
     keep = {screenshot_name(p) for p in pages}
     for old in list(SCREENSHOTS.glob("*.png")) + list(SCREENSHOTS.glob("phone/*.png")):
         if old.name not in keep:
@@ -66,7 +102,21 @@ def reports(built_book, book_url, browser, summary, printing) -> dict[str, PageR
     spent = ", ".join(f"{k} {v:.1f} s" for k, v in seconds.items())
     summary.append(f"browser: {len(pages)} pages in {sum(seconds.values()):.1f} s ({spent})")
     summary.append(f"screenshots: {SCREENSHOTS}")
-    return found
+    started = time.perf_counter()
+    chapters = printer.chapters
+    if [c.docname for c in chapters] != built_book.docnames:  # a page was visited before, unprinted
+        chapters = print_chapters(browser, book_url, built_book.docnames, printer.book, first_page=2)
+    front = print_front(browser, book_url, chapters)
+    printed = {"print": seconds["print"], "contents": time.perf_counter() - started}
+    out = tmp_path_factory.mktemp("pdf") / "book.pdf"
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        yield found, pool.submit(_read_print, front, chapters, out, printed)
+
+
+@pytest.fixture(scope="session")
+def reports(visits) -> dict[str, PageReport]:
+    """What the visit of every built page found (``visits``)."""
+    return visits[0]
 
 
 def _failures(reports: dict[str, PageReport], check) -> list[str]:
@@ -248,7 +298,7 @@ EMPTY_FRAME_CM = 2.0
 class PrintedBook:
     """``make pdf``'s PDF of the strict build, with what the tests read from it.
 
-    ``texts`` holds pypdf's text of every page (read once, as the pages were written:
+    ``texts`` holds the text of every page (Poppler's pdftotext, read once, as the pages were written:
     :func:`book_pdf.join`), ``layout`` the measure of every page's image
     (:func:`pdf_pages.pdf_layout`), both for all the tests below.
     """
@@ -260,16 +310,11 @@ class PrintedBook:
     seconds: dict[str, float]
 
 
-def _print_and_read(book_url: str, docnames: list[str], out: Path) -> PrintedBook:
-    """Print the book with a browser of its own (reading its text), then read its page images."""
-    seconds = {}
+def _read_print(front: bytes, chapters: list[Chapter], out: Path, seconds: dict[str, float]) -> PrintedBook:
+    """Write the contents ``front`` and the printed chapters to ``out``; read its text and page images."""
     started = time.perf_counter()
-    driver = chromium(DESKTOP)
-    try:
-        chapters, texts = print_book(driver, book_url, docnames, out)
-    finally:
-        driver.quit()
-    seconds["print and text"] = time.perf_counter() - started
+    texts = join(front, chapters, book_title(), out)
+    seconds["text"] = time.perf_counter() - started
     started = time.perf_counter()
     layout = pdf_layout(out, MARGINS_CM)
     seconds["page images"] = time.perf_counter() - started
@@ -277,19 +322,17 @@ def _print_and_read(book_url: str, docnames: list[str], out: Path) -> PrintedBoo
 
 
 @pytest.fixture(scope="session")
-def printing(built_book, book_url, tmp_path_factory):
-    """The printing of the PDF, started in a second browser while the first visits the pages."""
-    out = tmp_path_factory.mktemp("pdf") / "book.pdf"
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        yield pool.submit(_print_and_read, book_url, built_book.docnames, out)
+def printing(visits):
+    """The end of the PDF's printing (:func:`_finish_print`), running in a thread."""
+    return visits[1]
 
 
 @pytest.fixture(scope="session")
 def printed_book(printing, summary) -> PrintedBook:
-    """``make pdf``'s PDF of the strict build (printed while the pages were visited)."""
+    """``make pdf``'s PDF of the strict build (its pages printed as they were visited)."""
     book = printing.result(timeout=1800)
     summary.append("pdf: " + ", ".join(f"{k} {v:.1f} s" for k, v in book.seconds.items())
-                   + " (beside the page visits, in a browser of its own)")
+                   + " (the pages printed on their visits, the rest in a thread)")
     return book
 
 
