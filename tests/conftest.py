@@ -13,9 +13,9 @@ emptied first if ``lib``, the configuration or the dependencies changed
 (:class:`TimeReport`), kept in ``_build/test-times.txt``.
 
 ``make test`` spreads the tests over several pytest-xdist workers (``--dist loadgroup``).
-Each test file is one group, so a file's module fixtures still run once, and the nbval cells
-are one group, so one worker executes every notebook and starts the build (:class:`GroupMarks`).
-The other workers take the files that read the book first, and wait for that one build
+Each test file is one group, so a file's module fixtures still run once and a notebook's cells
+share one kernel (:class:`GroupMarks`). The notebooks are handed out first; the worker that
+finishes the last starts the one build, and the workers that read the book wait for it
 (:class:`SharedBuild`); what any worker adds to the ``book`` section reaches the session's report.
 """
 
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import datetime as dt
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -316,19 +317,15 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
     overlaps the unit and grader tests. It runs after ``-m`` and ``-k`` have deselected tests,
     so a session without book tests builds nothing.
 
-    With pytest-xdist the order is that of the work handed out (``--no-loadscope-reorder``):
-    the notebooks, then the files that read the book (their workers wait for the build while
-    the notebooks' worker and the others compute), then the grader's files, then the rest; a
-    worker starts the build only after the last nbval cell, or, in a session without nbval,
-    with the first test of the built book (:class:`SharedBuild`).
+    With pytest-xdist the order is that of the work handed out (``--no-loadscope-reorder``,
+    :func:`_handed_out`). A worker starts the build only after the last nbval cell, or, in a
+    session without nbval, with the first test of the built book (:class:`SharedBuild`).
     """
     uses_book = {id(item) for item in items if "built_book" in getattr(item, "fixturenames", ())}
     cells = [item for item in items if _is_notebook_cell(item)]
     config.stash[_HAS_CELLS] = bool(cells)
     if hasattr(config, "workerinput"):
-        reads = {item.path for item in items if id(item) in uses_book}
-        items.sort(key=lambda i: (0 if _is_notebook_cell(i) else 1 if i.path in reads
-                                  else 2 if i.path.name.startswith("test_grading") else 3))
+        items.sort(key=functools.partial(_handed_out, reads={i.path for i in items if id(i) in uses_book}))
     if not uses_book and not cells:
         return
     if not hasattr(config, "workerinput"):
@@ -343,6 +340,22 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
         config.stash[_TO_CACHE] = plugin
     elif uses_book and not hasattr(config, "workerinput"):
         config.stash[_BUILD] = _start_build(config)
+
+
+def _handed_out(item: pytest.Item, reads: set[Path]) -> int:
+    """Where the file of ``item`` comes in the work handed to pytest-xdist's workers.
+
+    The notebooks first; then the browser's files, the longest work that needs the book (their
+    worker waits for the build); then the grader's files, which keep the other workers busy
+    meanwhile; then the other files that read the book, by then built; then the rest. ``reads``
+    holds the files that read the book.
+    """
+    name = item.path.name
+    if _is_notebook_cell(item):
+        return 0
+    if item.path in reads:
+        return 1 if name.startswith("test_browser") else 3
+    return 2 if name.startswith("test_grading") else 4
 
 
 def execution_timeout() -> float:
