@@ -215,11 +215,14 @@ def reinforce(
     Returns
     -------
     theta : numpy.ndarray, shape ``policy.shape``
-    history : dict of numpy.ndarray, each of shape (K + 1,)
-        ``"estimated_return"``: the mean sampled return of the batch used at each
-        iteration (the last entry from a fresh batch at the final :math:`\theta`);
-        ``"episodes"``: episodes sampled before each entry; and, for a
-        :class:`~lib.mdp.FiniteMDP`, ``"exact_return"``: :math:`J_H` of each iterate.
+    history : dict of numpy.ndarray, each of length K + 1
+        ``"theta"``: the iterates :math:`\theta_0, \dots, \theta_K`, shape
+        ``(K + 1, *policy.shape)`` (``theta`` is the last); ``"estimated_return"``: the mean
+        sampled return of the batch used at each iteration (the last entry from a fresh batch at
+        the final :math:`\theta`); ``"episodes"``: episodes sampled before each entry; and, for a
+        :class:`~lib.mdp.FiniteMDP`, ``"exact_return"``: :math:`J_H` of each iterate. A run of
+        :math:`k < K` iterations with the same generator state gives the first
+        :math:`k + 1` entries of each.
     """
     horizon = check_integer(horizon, "horizon")
     n_episodes = check_integer(n_episodes, "n_episodes", minimum=1)
@@ -240,6 +243,7 @@ def reinforce(
             return sample_trajectories(system, policy, th, horizon, n_episodes, rng)
         return rollout(system, policy, th, horizon, n_episodes, rng)
 
+    thetas = np.empty((n_iterations + 1, *policy.shape))
     estimated = np.empty(n_iterations + 1)
     exact = np.empty(n_iterations + 1) if finite else None
     steps = range(n_iterations + 1)
@@ -248,6 +252,7 @@ def reinforce(
 
         steps = tqdm(steps, desc="REINFORCE", unit="it")
     for i in steps:
+        thetas[i] = theta
         traj = sample(theta)
         estimated[i] = discounted_return(traj.rewards, gamma).mean()
         if finite:
@@ -262,6 +267,7 @@ def reinforce(
             )
         theta = policy.project(theta)
     history = {
+        "theta": thetas,
         "estimated_return": estimated,
         "episodes": n_episodes * np.arange(n_iterations + 1),
     }

@@ -57,9 +57,14 @@ def test_reinforce_improves_j_on_the_gridworld_and_history_has_the_documented_sh
     K, N, H = 40, 50, 12
     theta, history = reinforce(mdp, policy, theta0, horizon=H, n_episodes=N, n_iterations=K, step_size=5.0,
                                rng=np.random.default_rng(3), reward_to_go=True, baseline="mean")
-    assert set(history) == {"estimated_return", "exact_return", "episodes"}
-    for key in history:
+    assert set(history) == {"theta", "estimated_return", "exact_return", "episodes"}
+    for key in ("estimated_return", "exact_return", "episodes"):
         assert history[key].shape == (K + 1,)
+    assert history["theta"].shape == (K + 1, 16, 4)
+    np.testing.assert_array_equal(history["theta"][0], theta0)
+    np.testing.assert_array_equal(history["theta"][-1], theta)
+    exact = [expected_return(mdp, policy, th, H) for th in history["theta"]]
+    np.testing.assert_allclose(history["exact_return"], exact, rtol=1e-14)
     np.testing.assert_array_equal(history["episodes"], N * np.arange(K + 1))
     assert history["exact_return"][0] == pytest.approx(expected_return(mdp, policy, theta0, H), rel=1e-14)
     assert history["exact_return"][-1] == pytest.approx(expected_return(mdp, policy, theta, H), rel=1e-14)
@@ -69,6 +74,20 @@ def test_reinforce_improves_j_on_the_gridworld_and_history_has_the_documented_sh
     J_opt = mdp.rho @ V[0]
     assert np.all(history["exact_return"] <= J_opt + 1e-12)
     assert history["exact_return"][-1] > 0.8 * J_opt
+
+
+@pytest.mark.parametrize("k", [0, 1, 7])
+def test_a_shorter_run_from_the_same_seed_gives_the_first_entries_of_the_history(k):
+    mdp = random_mdp(np.random.default_rng(5), 4, 3)
+    policy = SoftmaxPolicy(4, 3)
+    options = {"horizon": 5, "n_episodes": 12, "step_size": 0.8, "reward_to_go": True}
+    _, full = reinforce(mdp, policy, np.zeros(policy.shape), n_iterations=10, rng=np.random.default_rng(6),
+                        **options)
+    theta_k, short = reinforce(mdp, policy, np.zeros(policy.shape), n_iterations=k,
+                               rng=np.random.default_rng(6), **options)
+    np.testing.assert_array_equal(theta_k, full["theta"][k])
+    for key, values in short.items():
+        np.testing.assert_array_equal(values, full[key][: k + 1], err_msg=key)
 
 
 def test_reinforce_with_the_direct_policy_stays_on_the_simplex():
@@ -273,6 +292,7 @@ def test_reinforce_trains_a_tabular_policy_on_a_toy_text_environment():
                                step_size=1.0, rng=np.random.default_rng(4))
     assert theta.shape == (16, 4) and np.all(np.isfinite(theta))
     assert history["estimated_return"].shape == (6,) and "exact_return" not in history
+    assert history["theta"].shape == (6, 16, 4)
 
 
 class _LinearThreshold:
@@ -329,8 +349,8 @@ def test_reinforce_trains_a_gaussian_policy_on_the_pendulum():
     theta0 = policy.init(np.random.default_rng(0))
     theta, history = reinforce(env, policy, theta0, horizon=40, n_episodes=64, n_iterations=30, step_size=0.05,
                                rng=np.random.default_rng(1), reward_to_go=True, baseline="mean")
-    assert set(history) == {"estimated_return", "episodes"}
-    assert history["estimated_return"].shape == (31,)
+    assert set(history) == {"theta", "estimated_return", "episodes"}
+    assert history["estimated_return"].shape == (31,) and history["theta"].shape == (31, *policy.shape)
     big = PendulumBalanceEnv(num_envs=1000)
 
     def mean_return(th):
