@@ -834,6 +834,27 @@ def machine() -> dict:
     }
 
 
+#: Python additions in :func:`reference_loop`.
+REFERENCE_LOOP_ADDITIONS = 5_000_000
+
+
+def reference_loop(repeats: int = 3) -> float:
+    """Seconds of the fastest of ``repeats`` runs of a fixed pure-Python loop: the machine's speed.
+
+    A virtual machine's speed can change from one minute to the next (its neighbours share the
+    host); measured at the start and at the end of a run, it says how fast the machine was
+    while the rows were measured, so that runs on different days can be compared.
+    """
+    best = float("inf")
+    for _ in range(repeats):
+        started = time.perf_counter()
+        total = 0
+        for i in range(REFERENCE_LOOP_ADDITIONS):
+            total += i
+        best = min(best, time.perf_counter() - started)
+    return best
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
@@ -843,6 +864,10 @@ def table(lines: list[Line], info: dict, checks: list[str]) -> str:
     head = (f"Measured {info['date']} on {info['cores']} cores ({info['cpu']}), {info['system']}, "
             f"Python {info['python']}, numpy {info['numpy']}, Gymnasium {info['gymnasium']}, "
             f"commit {info['commit']}; load average {info['load']} (1, 5, 15 min) when the run began.")
+    if "reference_loop" in info:
+        start, end = info["reference_loop"]
+        head += (f" A reference loop ({REFERENCE_LOOP_ADDITIONS:,} Python additions, the machine's speed) took "
+                 f"{start:.2f} s at the start and {end:.2f} s at the end.")
     rows = ["| Row | Measurement | Measured | Reference | Result | Aim |",
             "|---|---|---|---|---|---|"]
     for ln in lines:
@@ -886,6 +911,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = Config(out=args.out.resolve(), quick=args.quick, make_test=args.make_test, grader_full=args.grader_full)
     cfg.out.mkdir(parents=True, exist_ok=True)
     info = machine()
+    repeats = 1 if cfg.quick else 3
+    loop_start = reference_loop(repeats)
     results: dict[int, RowResult] = {}
     timings = {}
     start = time.perf_counter()
@@ -897,6 +924,7 @@ def main(argv: list[str] | None = None) -> int:
             results[number] = ROWS[number](cfg)
         timings[number] = time.perf_counter() - t0
         print(f"row {number} done in {timings[number]:.1f} s", flush=True)
+    info["reference_loop"] = (loop_start, reference_loop(repeats))
     figures = plots.draw({k: r.details for k, r in results.items()}, cfg.out)
     lines = [ln for r in results.values() for ln in r.lines]
     checks = [c for r in results.values() for c in r.checks]

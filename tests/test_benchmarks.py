@@ -30,7 +30,7 @@ def test_quick_rows_write_table_and_plots(tmp_path):
     assert proc.returncode == 0, proc.stderr
     table = (tmp_path / "table.md").read_text(encoding="utf-8")
     first = table.splitlines()[0]
-    for word in ("cores", "Python", "numpy", "UTC"):
+    for word in ("cores", "Python", "numpy", "UTC", "reference loop"):
         assert word in first
     lines = [ln for ln in table.splitlines() if ln.startswith("| ")]
     assert lines[0].startswith("| Row | Measurement")
@@ -39,6 +39,8 @@ def test_quick_rows_write_table_and_plots(tmp_path):
     assert (tmp_path / "accuracy.png").stat().st_size > 0
     payload = json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))
     assert payload["quick"] is True
+    start, end = payload["machine"]["reference_loop"]
+    assert 0 < start < 60 and 0 < end < 60
     assert payload["details"]["1"]["ratio_100"] > 0
     slope = payload["details"]["2"]["slopes"]["total return (lecture)"]
     assert -1.5 < slope < 0
